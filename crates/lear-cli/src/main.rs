@@ -1,0 +1,43 @@
+//! The `lear` command. It only parses flags, resolves configuration and calls the
+//! library crates (style.md §1, §5); every algorithm lives in a `lear-*` crate.
+//!
+//! One module per subcommand. Each module owns its `Args` structs and a `run` function.
+
+use std::io::IsTerminal;
+
+use anyhow::Context;
+use clap::{Parser, Subcommand};
+
+mod bench;
+// Subcommand modules (one line each, alphabetical).
+
+#[derive(Parser)]
+#[command(name = "lear", version, about = "Event-camera localisation in LiDAR maps (LEAR, EVLoc)")]
+struct Cli {
+    /// Log filter, e.g. `info` or `lear_net=debug` (tracing EnvFilter syntax).
+    #[arg(long, global = true, env = "LEAR_LOG", default_value = "info")]
+    log: String,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Benchmarks of the hot paths (depth, events, net); each prints what it measured.
+    #[command(subcommand)]
+    Bench(bench::BenchCommand),
+    // Subcommand variants (one per module).
+}
+
+fn main() -> anyhow::Result<()> {
+    let cli = Cli::parse();
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_new(&cli.log).context("--log")?)
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
+        .init();
+    match cli.command {
+        Command::Bench(cmd) => bench::run(cmd),
+        // Subcommand dispatch (one arm per module).
+    }
+}

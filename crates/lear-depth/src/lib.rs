@@ -1,0 +1,2 @@
+//! Point maps, z-buffer depth images, the occlusion filter, GT flow and GT edges of LEAR
+#![warn(missing_docs)]

@@ -1,0 +1,2 @@
+//! EVLoc and LEAR networks in burn, official checkpoint import
+#![warn(missing_docs)]
