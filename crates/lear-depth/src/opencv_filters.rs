@@ -1,0 +1,332 @@
+//! Float32 image filters that reproduce OpenCV 4.10's results bit for bit (morphology, median)
+//! or to float rounding (bilateral); the building blocks of IP-Basic's `sparse_to_dense`
+//! (lear-reference.md §4.6).
+//!
+//! Images are single-channel, row-major `&[f32]` slices of `width × height` values, indexed
+//! `[row * width + col]`. The callers in this crate check the length; here it is an invariant.
+//!
+//! Why these are written here and not taken from `imageproc` 0.27 (checked against its source):
+//! - `grayscale_dilate` / `grayscale_erode` take arbitrary masks but only 8-bit `GrayImage`s;
+//!   depths are float32 metres, and quantising them would move every value.
+//! - `median_filter` is 8-bit only (a histogram method). OpenCV's `medianBlur` with ksize 5 on
+//!   float32 is an exact median of the 25 neighbours with `BORDER_REPLICATE`.
+//! - `bilateral_filter` accepts `Luma<f32>` but differs from OpenCV's `bilateralFilter_32f` in
+//!   all four ways that matter: it clamps at the border (OpenCV: `BORDER_REFLECT_101`), sums a
+//!   square window (OpenCV: the disc of radius d/2, 13 taps for d = 5, not 25), weighs colour
+//!   with Schraudolph's fast `exp` approximation (OpenCV: a 4096-bin table over the image's
+//!   value range, linearly interpolated), and weighs the centre like a neighbour (OpenCV: adds
+//!   it with weight 1 after the table loop). The test
+//!   `imageproc_bilateral_differs_from_opencv` shows the difference on the golden fixture.
+
+/// One of OpenCV's grey-level morphology operators (`cv::dilate`, `cv::erode`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Morph {
+    /// Maximum over the structuring element.
+    Dilate,
+    /// Minimum over the structuring element.
+    Erode,
+}
+
+impl Morph {
+    fn pick(self, a: f32, b: f32) -> f32 {
+        match self {
+            Morph::Dilate => a.max(b),
+            Morph::Erode => a.min(b),
+        }
+    }
+}
+
+/// A binary structuring element anchored at its centre (OpenCV's default anchor `(-1, -1)`).
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Kernel {
+    /// `(d_row, d_col)` offsets of the set pixels, relative to the anchor, in row-major order.
+    offsets: Vec<(isize, isize)>,
+    /// `Some((rows, cols))` when every pixel of the rectangle is set: then the operator is
+    /// separable and runs as a row pass and a column pass (same result, since max is exact).
+    full_rect: Option<(usize, usize)>,
+}
+
+impl Kernel {
+    /// The 5×5 diamond of IP-Basic (`DIAMOND_KERNEL_5`): rows 00100 / 01110 / 11111 / 01110 / 00100.
+    pub(crate) fn diamond5() -> Self {
+        let offsets = (-2isize..=2)
+            .flat_map(|dr| (-2isize..=2).map(move |dc| (dr, dc)))
+            .filter(|(dr, dc)| dr.abs() + dc.abs() <= 2)
+            .collect();
+        Kernel { offsets, full_rect: None }
+    }
+
+    /// An all-ones `size × size` kernel (`np.ones((size, size), np.uint8)`); `size` is odd.
+    pub(crate) fn ones(size: usize) -> Self {
+        debug_assert!(size % 2 == 1, "the anchor of an even kernel is not its centre");
+        let r = (size / 2) as isize;
+        let offsets = (-r..=r).flat_map(|dr| (-r..=r).map(move |dc| (dr, dc))).collect();
+        Kernel { offsets, full_rect: Some((size, size)) }
+    }
+}
+
+/// `cv2.dilate(src, kernel)`: the maximum over the kernel's in-image pixels.
+///
+/// OpenCV pads with `BORDER_CONSTANT` and `morphologyDefaultBorderValue()`, which for dilation
+/// is −∞ and so never wins: only in-image pixels count. The anchor is always in the image.
+pub(crate) fn dilate(src: &[f32], width: usize, height: usize, kernel: &Kernel) -> Vec<f32> {
+    morph(src, width, height, kernel, Morph::Dilate)
+}
+
+/// `cv2.erode(src, kernel)`: the minimum over the kernel's in-image pixels (the default border
+/// value is +∞ for erosion, which never wins either).
+pub(crate) fn erode(src: &[f32], width: usize, height: usize, kernel: &Kernel) -> Vec<f32> {
+    morph(src, width, height, kernel, Morph::Erode)
+}
+
+/// `cv2.morphologyEx(src, cv2.MORPH_CLOSE, kernel)`: dilation, then erosion with the same kernel.
+pub(crate) fn close(src: &[f32], width: usize, height: usize, kernel: &Kernel) -> Vec<f32> {
+    let dilated = dilate(src, width, height, kernel);
+    erode(&dilated, width, height, kernel)
+}
+
+fn morph(src: &[f32], width: usize, height: usize, kernel: &Kernel, op: Morph) -> Vec<f32> {
+    debug_assert_eq!(src.len(), width * height);
+    match kernel.full_rect {
+        Some((rows, cols)) => {
+            let along_rows = morph_1d(src, width, height, cols / 2, 1, op);
+            morph_1d(&along_rows, width, height, rows / 2, width, op)
+        }
+        None => morph_offsets(src, width, height, &kernel.offsets, op),
+    }
+}
+
+/// One separable pass: along a row (`stride` 1) or a column (`stride` = width), over
+/// `[i − radius, i + radius]` clipped to the image.
+fn morph_1d(src: &[f32], width: usize, height: usize, radius: usize, stride: usize, op: Morph) -> Vec<f32> {
+    let mut out = vec![0.0; src.len()];
+    for row in 0..height {
+        for col in 0..width {
+            let (pos, len) = if stride == 1 { (col, width) } else { (row, height) };
+            let lo = pos.saturating_sub(radius);
+            let hi = (pos + radius).min(len - 1);
+            let base = row * width + col - pos * stride;
+            let mut acc = src[base + lo * stride];
+            for k in lo + 1..=hi {
+                acc = op.pick(acc, src[base + k * stride]);
+            }
+            out[row * width + col] = acc;
+        }
+    }
+    out
+}
+
+fn morph_offsets(src: &[f32], width: usize, height: usize, offsets: &[(isize, isize)], op: Morph) -> Vec<f32> {
+    let mut out = vec![0.0; src.len()];
+    let (w, h) = (width as isize, height as isize);
+    for row in 0..h {
+        for col in 0..w {
+            let mut acc = src[(row * w + col) as usize];
+            for &(dr, dc) in offsets {
+                let (r, c) = (row + dr, col + dc);
+                if r >= 0 && r < h && c >= 0 && c < w {
+                    acc = op.pick(acc, src[(r * w + c) as usize]);
+                }
+            }
+            out[(row * w + col) as usize] = acc;
+        }
+    }
+    out
+}
+
+/// `cv2.medianBlur(src, 5)` on float32: the exact median of the 5×5 neighbourhood, with the
+/// border replicated (OpenCV's sorting-network path for ksize 3 and 5 clamps row and column
+/// indices). Inputs must not hold NaN (the callers reject it).
+pub(crate) fn median_blur5(src: &[f32], width: usize, height: usize) -> Vec<f32> {
+    debug_assert_eq!(src.len(), width * height);
+    let mut out = vec![0.0; src.len()];
+    let clamp = |i: isize, len: usize| i.clamp(0, len as isize - 1) as usize;
+    let mut window = [0.0f32; 25];
+    for row in 0..height {
+        let rows: [usize; 5] = std::array::from_fn(|k| clamp(row as isize + k as isize - 2, height));
+        for col in 0..width {
+            let cols: [usize; 5] = std::array::from_fn(|k| clamp(col as isize + k as isize - 2, width));
+            for (i, r) in rows.iter().enumerate() {
+                for (j, c) in cols.iter().enumerate() {
+                    window[5 * i + j] = src[r * width + c];
+                }
+            }
+            let (_, median, _) = window.select_nth_unstable_by(12, f32::total_cmp);
+            out[row * width + col] = *median;
+        }
+    }
+    out
+}
+
+/// Bins per channel of OpenCV's colour-weight table in `bilateralFilter_32f`.
+const EXP_BINS: usize = 1 << 12;
+
+/// `cv2.bilateralFilter(src, d, sigma_color, sigma_space)` on float32, single channel,
+/// `BORDER_DEFAULT` (= `BORDER_REFLECT_101`), following OpenCV 4.10's `bilateralFilter_32f`:
+///
+/// - radius = d / 2 (at least 1); the taps are the offsets with √(i² + j²) ≤ radius except the
+///   centre, each weighted `exp(−r² / 2σ_s²)` (computed in f64, stored as f32);
+/// - colour weights come from a table of 4096 + 2 entries over the image's value range
+///   [min, max]: entry i is `exp(−(i / s)² / 2σ_c²)` with s = 4096 / (max − min) in f32, and a
+///   weight is the linear interpolation at |v − v₀|·s;
+/// - out = (Σ w·v + v₀) / (Σ w + 1): the centre enters once, with weight 1;
+/// - an image whose max − min is below `f32::EPSILON` is returned unchanged.
+///
+/// OpenCV's AVX2 path accumulates with fused multiply-adds, so results agree to a few float32
+/// ulps, not bit for bit. Inputs must be finite (the callers reject NaN and ∞).
+pub(crate) fn bilateral(src: &[f32], width: usize, height: usize, d: usize, sigma_color: f64, sigma_space: f64) -> Vec<f32> {
+    debug_assert_eq!(src.len(), width * height);
+    debug_assert!(sigma_color > 0.0 && sigma_space > 0.0);
+    let (min, max) = src
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| (lo.min(f64::from(v)), hi.max(f64::from(v))));
+    if src.is_empty() || (min - max).abs() < f64::from(f32::EPSILON) {
+        return src.to_vec();
+    }
+    let radius = (d / 2).max(1) as isize;
+    let color_coeff = -0.5 / (sigma_color * sigma_color);
+    let space_coeff = -0.5 / (sigma_space * sigma_space);
+
+    // The table, with OpenCV's mixed precision: the bin width in f32, the exponent in f64.
+    let value_range = (max - min) as f32;
+    let scale_index = EXP_BINS as f32 / value_range;
+    let mut exp_lut = vec![0.0f32; EXP_BINS + 2];
+    let mut last = 1.0f32;
+    for (i, entry) in exp_lut.iter_mut().enumerate() {
+        if last > 0.0 {
+            let val = f64::from(i as f32 / scale_index);
+            *entry = (val * val * color_coeff).exp() as f32;
+            last = *entry;
+        }
+    }
+
+    let mut taps: Vec<(isize, isize, f32)> = Vec::new();
+    for i in -radius..=radius {
+        for j in -radius..=radius {
+            let r = ((i * i + j * j) as f64).sqrt();
+            if r > radius as f64 || (i == 0 && j == 0) {
+                continue;
+            }
+            taps.push((i, j, (r * r * space_coeff).exp() as f32));
+        }
+    }
+
+    let mut out = vec![0.0; src.len()];
+    for row in 0..height {
+        for col in 0..width {
+            let centre = src[row * width + col];
+            let mut sum = 0.0f32;
+            let mut wsum = 0.0f32;
+            for &(di, dj, space_weight) in &taps {
+                let r = reflect_101(row as isize + di, height);
+                let c = reflect_101(col as isize + dj, width);
+                let val = src[r * width + c];
+                let alpha = (val - centre).abs() * scale_index;
+                let idx = (alpha as usize).min(EXP_BINS); // alpha ≥ 0, so `as` truncates = floors
+                let frac = alpha - idx as f32;
+                let w = space_weight * (exp_lut[idx] * (1.0 - frac) + exp_lut[idx + 1] * frac);
+                wsum += w;
+                sum += val * w;
+            }
+            out[row * width + col] = (sum + centre) / (wsum + 1.0);
+        }
+    }
+    out
+}
+
+/// OpenCV's `borderInterpolate(p, len, BORDER_REFLECT_101)`: `gfedcb|abcdefgh|gfedcba`.
+fn reflect_101(p: isize, len: usize) -> usize {
+    if len == 1 {
+        return 0;
+    }
+    let last = len as isize - 1;
+    let mut p = p;
+    while p < 0 || p > last {
+        p = if p < 0 { -p } else { 2 * last - p };
+    }
+    p as usize
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::densify::golden::{assert_close, fixture_array, filter_input, FIXTURE_H, FIXTURE_W};
+
+    #[test]
+    fn diamond_has_the_ip_basic_shape() {
+        let k = Kernel::diamond5();
+        let mut grid = [[0u8; 5]; 5];
+        for (dr, dc) in &k.offsets {
+            grid[(dr + 2) as usize][(dc + 2) as usize] = 1;
+        }
+        let expected = [[0, 0, 1, 0, 0], [0, 1, 1, 1, 0], [1, 1, 1, 1, 1], [0, 1, 1, 1, 0], [0, 0, 1, 0, 0]];
+        assert_eq!(grid, expected);
+    }
+
+    #[test]
+    fn separable_and_offset_morphology_agree() {
+        let (w, h) = (FIXTURE_W, FIXTURE_H);
+        let src = filter_input();
+        for size in [3, 5, 7] {
+            let k = Kernel::ones(size);
+            for op in [Morph::Dilate, Morph::Erode] {
+                let fast = morph(&src, w, h, &k, op);
+                let slow = morph_offsets(&src, w, h, &k.offsets, op);
+                assert_eq!(fast, slow, "ones({size}) {op:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn dilate_ignores_the_border() {
+        // A constant negative image stays constant: the border value never wins, unlike a
+        // zero-padded dilation, which would lift the border pixels to 0.
+        let src = vec![-2.0f32; 6 * 5];
+        assert_eq!(dilate(&src, 6, 5, &Kernel::diamond5()), src);
+        assert_eq!(erode(&vec![3.0f32; 30], 6, 5, &Kernel::ones(7)), vec![3.0f32; 30]);
+    }
+
+    #[test]
+    fn reflect_101_matches_opencv_border_interpolate() {
+        // Values of cv2.borderInterpolate(p, len, cv2.BORDER_REFLECT_101).
+        assert_eq!([-2, -1, 0, 4, 5, 6].map(|p| reflect_101(p, 5)), [2, 1, 0, 4, 3, 2]);
+        assert_eq!([-2, -1, 2, 3].map(|p| reflect_101(p, 2)), [0, 1, 0, 1]);
+        assert_eq!(reflect_101(-2, 1), 0);
+    }
+
+    #[test]
+    fn median_matches_opencv_exactly() {
+        let out = median_blur5(&filter_input(), FIXTURE_W, FIXTURE_H);
+        // An exact median of the same 25 values: no rounding, so no tolerance.
+        assert_close(&out, &fixture_array("median_op"), 0.0, 0.0);
+    }
+
+    #[test]
+    fn bilateral_matches_opencv() {
+        let out = bilateral(&filter_input(), FIXTURE_W, FIXTURE_H, 5, 1.5, 2.0);
+        // Values span [−3.5, 47]; OpenCV sums with FMA in another order, so a few ulps
+        // (ulp(47) ≈ 3.8e-6) apart: 5e-5 m absolute.
+        assert_close(&out, &fixture_array("bilateral_op"), 5e-5, 0.0);
+    }
+
+    #[test]
+    fn bilateral_of_a_constant_image_is_the_image() {
+        let src = vec![7.25f32; 4 * 3];
+        assert_eq!(bilateral(&src, 4, 3, 5, 1.5, 2.0), src);
+    }
+
+    #[test]
+    fn imageproc_bilateral_differs_from_opencv() {
+        // Why bilateral() exists: imageproc 0.27's filter on the same float32 image, with the
+        // same radius and sigmas, is far from OpenCV's output (clamped border, square window,
+        // approximate exp, centre weighted as a neighbour).
+        use image::{ImageBuffer, Luma};
+        use imageproc::filter::bilateral::{GaussianEuclideanColorDistance, bilateral_filter};
+        let img: ImageBuffer<Luma<f32>, Vec<f32>> =
+            ImageBuffer::from_raw(FIXTURE_W as u32, FIXTURE_H as u32, filter_input()).expect("size matches");
+        let theirs = bilateral_filter(&img, 2, 2.0, GaussianEuclideanColorDistance::new(1.5)).into_raw();
+        let expected = fixture_array("bilateral_op");
+        let worst = theirs.iter().zip(&expected).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        assert!(worst > 1e-2, "imageproc now matches OpenCV to {worst}: consider using it");
+    }
+}
