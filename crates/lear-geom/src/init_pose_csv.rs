@@ -1,0 +1,325 @@
+//! The init-pose CSV of the official test split (lear-reference.md §5.2): header
+//! `id,tx,ty,tz,rx,ry,rz`, one row per test sample in dataset order, metres and radians.
+//! Each row is the perturbation H_s of §5.1 ([`Perturbation`]).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use crate::perturbation::Perturbation;
+
+/// The header of the official files.
+pub const HEADER: [&str; 7] = ["id", "tx", "ty", "tz", "rx", "ry", "rz"];
+
+/// One row: the test sample's index and its perturbation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct InitPoseRow {
+    /// Test-sample index (row i belongs to sample i, lear-reference.md §5.2).
+    pub id: usize,
+    /// The perturbation H_s, metres and radians.
+    pub perturbation: Perturbation,
+}
+
+/// Errors of the init-pose CSV reader and writer; `line` is the 1-based line in the file.
+#[derive(Debug, thiserror::Error)]
+#[allow(missing_docs)] // fields are described by the messages
+pub enum InitPoseCsvError {
+    #[error("cannot read init poses from {path}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("cannot write init poses to {path}")]
+    Write {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{path}:{line}: malformed CSV")]
+    Csv {
+        path: PathBuf,
+        line: u64,
+        #[source]
+        source: csv::Error,
+    },
+    #[error("{path}: header is {found:?}, expected `id,tx,ty,tz,rx,ry,rz`")]
+    Header { path: PathBuf, found: Vec<String> },
+    #[error("{path}:{line}: expected 7 fields (id,tx,ty,tz,rx,ry,rz), found {found}")]
+    FieldCount {
+        path: PathBuf,
+        line: u64,
+        found: usize,
+    },
+    #[error("{path}:{line}: field `{field}`: cannot parse {value:?} as a finite number")]
+    Parse {
+        path: PathBuf,
+        line: u64,
+        field: &'static str,
+        value: String,
+    },
+    #[error(
+        "{path}:{line}: field `id` is {found}, expected {expected} (rows must be in sample order)"
+    )]
+    IdOrder {
+        path: PathBuf,
+        line: u64,
+        found: usize,
+        expected: usize,
+    },
+}
+
+/// Reads an init-pose CSV. Errors name the file, the line and the field. Ids must be 0, 1, 2, …
+/// in order, as the official loader indexes rows by sample position.
+pub fn read_init_pose_csv(path: &Path) -> Result<Vec<InitPoseRow>, InitPoseCsvError> {
+    let file = std::fs::File::open(path).map_err(|source| InitPoseCsvError::Io {
+        path: path.into(),
+        source,
+    })?;
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(true)
+        .flexible(true)
+        .from_reader(file);
+    let csv_err = |source: csv::Error| {
+        let line = source.position().map_or(1, |p| p.line());
+        InitPoseCsvError::Csv {
+            path: path.into(),
+            line,
+            source,
+        }
+    };
+    let headers = reader.headers().map_err(csv_err)?.clone();
+    if headers.iter().map(str::trim).ne(HEADER) {
+        return Err(InitPoseCsvError::Header {
+            path: path.into(),
+            found: headers.iter().map(String::from).collect(),
+        });
+    }
+    let mut rows = Vec::new();
+    for record in reader.records() {
+        let record = record.map_err(csv_err)?;
+        let line = record.position().map_or(0, |p| p.line());
+        if record.len() != HEADER.len() {
+            return Err(InitPoseCsvError::FieldCount {
+                path: path.into(),
+                line,
+                found: record.len(),
+            });
+        }
+        let parse_err = |field: &'static str, value: &str| InitPoseCsvError::Parse {
+            path: path.into(),
+            line,
+            field,
+            value: value.into(),
+        };
+        let id_text = record[0].trim();
+        let id: usize = id_text.parse().map_err(|_| parse_err("id", id_text))?;
+        let mut values = [0.0f64; 6];
+        for (k, value) in values.iter_mut().enumerate() {
+            let text = record[k + 1].trim();
+            *value = text
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| parse_err(HEADER[k + 1], text))?;
+        }
+        if id != rows.len() {
+            return Err(InitPoseCsvError::IdOrder {
+                path: path.into(),
+                line,
+                found: id,
+                expected: rows.len(),
+            });
+        }
+        let [tx, ty, tz, rx, ry, rz] = values;
+        rows.push(InitPoseRow {
+            id,
+            perturbation: Perturbation {
+                tx,
+                ty,
+                tz,
+                rx,
+                ry,
+                rz,
+            },
+        });
+    }
+    Ok(rows)
+}
+
+/// Writes an init-pose CSV atomically (a temporary file in the same folder, then a rename).
+/// Numbers are written in Rust's shortest round-trip form, so reading gives the same bits back.
+pub fn write_init_pose_csv(path: &Path, rows: &[InitPoseRow]) -> Result<(), InitPoseCsvError> {
+    let write_err = |source: std::io::Error| InitPoseCsvError::Write {
+        path: path.into(),
+        source,
+    };
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(write_err)?;
+    {
+        let mut out = std::io::BufWriter::new(tmp.as_file_mut());
+        writeln!(out, "{}", HEADER.join(",")).map_err(write_err)?;
+        for row in rows {
+            let p = &row.perturbation;
+            writeln!(
+                out,
+                "{},{:?},{:?},{:?},{:?},{:?},{:?}",
+                row.id, p.tx, p.ty, p.tz, p.rx, p.ry, p.rz
+            )
+            .map_err(write_err)?;
+        }
+        out.flush().map_err(write_err)?;
+    }
+    tmp.persist(path).map_err(|e| write_err(e.error))?;
+    Ok(())
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::perturbation::{Perturbation, PerturbationRange};
+    use rand::SeedableRng;
+
+    /// The shipped CSVs (`/work/shared/data/test_set_init_pose`), overridable by
+    /// `LEAR_INIT_POSE_DIR`.
+    pub(crate) fn shipped_dir() -> PathBuf {
+        let dir = std::env::var_os("LEAR_INIT_POSE_DIR")
+            .map(PathBuf::from)
+            .unwrap_or_else(|| {
+                PathBuf::from(concat!(
+                    env!("CARGO_MANIFEST_DIR"),
+                    "/../../../shared/data/test_set_init_pose"
+                ))
+            });
+        assert!(
+            dir.is_dir(),
+            "missing fixture folder {} (set LEAR_INIT_POSE_DIR to the shipped test_set_init_pose folder)",
+            dir.display()
+        );
+        dir
+    }
+
+    #[test]
+    fn round_trip_is_exact() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
+        let rows: Vec<InitPoseRow> = (0..50)
+            .map(|id| InitPoseRow {
+                id,
+                perturbation: Perturbation::sample(&PerturbationRange::default(), &mut rng),
+            })
+            .collect();
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = dir.path().join("test_RT_seq_x_5.00_0.50.csv");
+        write_init_pose_csv(&path, &rows).expect("write");
+        assert_eq!(read_init_pose_csv(&path).expect("read"), rows);
+    }
+
+    #[test]
+    fn malformed_row_names_file_and_line() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = dir.path().join("bad.csv");
+        std::fs::write(
+            &path,
+            "id,tx,ty,tz,rx,ry,rz\n0,0.1,0.2,0.0,0.01,0.02,0.03\n1,0.1,abc,0.0,0.0,0.0,0.0\n",
+        )
+        .expect("write");
+        let msg = read_init_pose_csv(&path)
+            .expect_err("malformed")
+            .to_string();
+        assert!(
+            msg.contains("bad.csv:3") && msg.contains("`ty`") && msg.contains("abc"),
+            "{msg}"
+        );
+
+        std::fs::write(&path, "id,tx,ty,tz,rx,ry,rz\n0,0.1,0.2\n").expect("write");
+        let msg = read_init_pose_csv(&path)
+            .expect_err("short row")
+            .to_string();
+        assert!(
+            msg.contains("bad.csv:2") && msg.contains("found 3"),
+            "{msg}"
+        );
+
+        std::fs::write(
+            &path,
+            "id,tx,ty,tz,rx,ry,rz\n0,0,0,0,0,0,0\n2,0,0,0,0,0,0\n",
+        )
+        .expect("write");
+        let msg = read_init_pose_csv(&path).expect_err("id gap").to_string();
+        assert!(
+            msg.contains("bad.csv:3") && msg.contains("expected 1"),
+            "{msg}"
+        );
+
+        std::fs::write(&path, "id,tx,ty,tz,rx,ry,rz\n0,nan,0,0,0,0,0\n").expect("write");
+        let msg = read_init_pose_csv(&path).expect_err("nan").to_string();
+        assert!(msg.contains("bad.csv:2") && msg.contains("`tx`"), "{msg}");
+
+        std::fs::write(&path, "x,y\n").expect("write");
+        assert!(
+            read_init_pose_csv(&path)
+                .expect_err("header")
+                .to_string()
+                .contains("header")
+        );
+
+        let missing = dir.path().join("missing.csv");
+        assert!(
+            read_init_pose_csv(&missing)
+                .expect_err("missing")
+                .to_string()
+                .contains("missing.csv")
+        );
+    }
+
+    /// Every shipped file parses (CRLF line ends), with the row counts of lear-reference.md §5.2
+    /// and values inside the sampler's ranges (|t_xy| ≤ max_t, |tz| ≤ 0.1 m, |r| ≤ 5°).
+    #[test]
+    fn reads_the_shipped_csvs() {
+        let dir = shipped_dir();
+        let expected_rows = [
+            ("M3ED/test_RT_seq_falcon_indoor_flight_3_5.00_0.50.csv", 420),
+            (
+                "M3ED/test_RT_seq_car_forest_into_ponds_short_5.00_0.50.csv",
+                1852,
+            ),
+            ("DSEC/test_RT_seq_thun_00_a_5.00_2.00.csv", 119),
+            ("MVSEC/test_RT_seq_indoor_flying3_5.00_0.50.csv", 610),
+        ];
+        for (name, n) in expected_rows {
+            assert_eq!(
+                read_init_pose_csv(&dir.join(name)).expect(name).len(),
+                n,
+                "{name}"
+            );
+        }
+        let mut files = 0;
+        for sub in ["M3ED", "DSEC", "MVSEC"] {
+            for entry in std::fs::read_dir(dir.join(sub)).expect("dataset folder") {
+                let path = entry.expect("dir entry").path();
+                let rows = read_init_pose_csv(&path).expect("shipped CSV parses");
+                let max_t = if path.to_string_lossy().ends_with("_2.00.csv") {
+                    2.0
+                } else {
+                    0.5
+                };
+                let max_r = 5.0 * crate::perturbation::LEGACY_PI / 180.0 + 1e-12;
+                for row in &rows {
+                    let p = row.perturbation;
+                    assert!(
+                        p.tx.abs() <= max_t && p.ty.abs() <= max_t && p.tz.abs() <= 0.1,
+                        "{path:?} {row:?}"
+                    );
+                    assert!(
+                        p.rx.abs() <= max_r && p.ry.abs() <= max_r && p.rz.abs() <= max_r,
+                        "{path:?} {row:?}"
+                    );
+                }
+                files += 1;
+            }
+        }
+        assert_eq!(files, 28);
+    }
+}
