@@ -1,2 +1,35 @@
-//! Synthetic worlds: ray-cast renderer, ESIM event simulator, LiDAR simulator, M3ED writer
+//! Synthetic worlds for LEAR: complete, labelled sequences (events, LiDAR map, ground-truth
+//! poses, calibration) written in the M3ED layout (data-formats.md §1, §5), so that the M3ED
+//! reader is the code under test.
+//!
+//! Module map (one idea per module):
+//! - [`texture`]: procedural textures with analytic box filtering (§5.4).
+//! - [`scene`]: the TOML scene description and its validation (§5.4).
+//! - [`intersect`]: ray–primitive intersection over a compiled scene (§5.4).
+//! - [`trajectory`]: cubic B-spline trajectories, drone / handheld / car profiles (§5.4).
+//! - [`rig`]: the EVK4-like camera and the camera–LiDAR extrinsic (§1.2).
+//! - [`render`]: rayon-parallel ray casting of intensity and depth (§5.4).
+//! - [`esim`]: the ESIM-style event simulator on log intensity (§5.1–§5.3).
+//! - [`lidar`]: the spinning LiDAR and the voxel-downsampled global map in L0 (§5.5).
+//! - [`presets`]: the `indoor`, `corridor`, `outdoor` and `forest` scenes, varied by seed.
 #![warn(missing_docs)]
+
+pub mod esim;
+pub mod intersect;
+pub mod lidar;
+pub mod presets;
+pub mod render;
+pub mod rig;
+pub mod scene;
+pub mod texture;
+pub mod trajectory;
+
+pub use esim::{Esim, EsimConfig, SimEvent, log_frame};
+pub use intersect::{Hit, World};
+pub use lidar::{LidarConfig, LidarPoint, VoxelMap};
+pub use presets::{PRESETS, preset};
+pub use render::{Frame, RenderOptions, Renderer};
+pub use rig::Rig;
+pub use scene::{Light, Primitive, Region, Scene, SceneError};
+pub use texture::Texture;
+pub use trajectory::{Profile, Trajectory, gt_times_us};
