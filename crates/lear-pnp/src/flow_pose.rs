@@ -1,0 +1,231 @@
+//! LEAR's Flow2Pose (lear-reference.md §8): turn the predicted flow and the sparse initial-view
+//! depth into 2D–3D matches, solve the pose with [`estimate_absolute_pose`] using LEAR's exact
+//! options, and return both the correct composition and LEAR's legacy prediction.
+
+use nalgebra::{Isometry3, Point2, Point3, Translation3, UnitQuaternion, Vector3};
+
+use crate::camera::Camera;
+use crate::ransac::{AbsolutePose, PnpError, PnpOptions, estimate_absolute_pose};
+
+/// Inputs of Flow2Pose, all on the **cropped** image of `height × width` pixels.
+#[derive(Debug, Clone, Copy)]
+pub struct FlowPoseInput<'a> {
+    /// Full-resolution flow, channel-first `2 × height × width`: channel 0 = Δu (columns),
+    /// channel 1 = Δv (rows), px, from the initial-view (depth) pixel to the event pixel.
+    pub flow: &'a [f32],
+    /// Normalised initial-view depth `height × width` (depth / `max_depth`); 0 = no point.
+    pub depth: &'a [f32],
+    /// Rows of the crop.
+    pub height: usize,
+    /// Columns of the crop.
+    pub width: usize,
+    /// Intrinsics `(fx, fy, cx, cy)` of the **uncropped** image, px.
+    pub calib: [f64; 4],
+    /// Crop offset along the rows (LEAR's `x`, 36 for M3ED's test crop), px.
+    pub crop_row: f64,
+    /// Crop offset along the columns (LEAR's `y`, 64 for M3ED), px.
+    pub crop_col: f64,
+    /// Depth normalisation, metres (`MAX_DEPTH`).
+    pub max_depth: f64,
+}
+
+/// One correspondence of §8.1–8.2.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlowMatch {
+    /// Source pixel (row, col) in the initial (depth) view.
+    pub source: (usize, usize),
+    /// Target pixel (row, col) in the event view.
+    pub target: (usize, usize),
+    /// The back-projected point in the initial camera frame, metres.
+    pub p_init: Point3<f64>,
+}
+
+/// A recovered pose.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FlowPose {
+    /// PnP pose `P = [R̂ | t̂]`: maps points of the initial camera frame into the estimated
+    /// (event) camera frame, ideally the perturbation `H_s` (lear-reference.md §0).
+    pub est_from_init: Isometry3<f64>,
+    /// Source pixels (row, col) of the RANSAC inliers (§8.3 "inliers").
+    pub inlier_pixels: Vec<(usize, usize)>,
+    /// Number of 2D–3D matches given to PnP.
+    pub num_matches: usize,
+    /// The full PnP result (inlier mask over the matches, RANSAC counters, refinement report).
+    pub pnp: AbsolutePose,
+}
+
+impl FlowPose {
+    /// LEAR's returned prediction with `flag = True` (§8.4): `R_pred = R̂ᵀ`, `T_pred = −t̂`.
+    /// Not the inverse pose (that would need `−R̂ᵀt̂`); kept for the legacy metric (§11.2 item 1).
+    pub fn legacy_prediction(&self) -> (UnitQuaternion<f64>, Vector3<f64>) {
+        (self.est_from_init.rotation.inverse(), -self.est_from_init.translation.vector)
+    }
+
+    /// Correct camera-to-world composition `T_est = T_init · P⁻¹` (§8.5).
+    pub fn world_from_est(&self, world_from_init: &Isometry3<f64>) -> Isometry3<f64> {
+        world_from_init * self.est_from_init.inverse()
+    }
+
+    /// Correct world-to-camera composition `E_est = P · E_init` (§8.5).
+    pub fn est_from_world(&self, init_from_world: &Isometry3<f64>) -> Isometry3<f64> {
+        self.est_from_init * init_from_world
+    }
+}
+
+/// What Flow2Pose produced.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FlowPoseOutcome {
+    /// A pose.
+    Pose(FlowPose),
+    /// Fewer than 4 matches: LEAR flags the frame and returns [`LEAR_FAILURE_PREDICTION`] (§8.2).
+    TooFewMatches {
+        /// Matches found.
+        matches: usize,
+    },
+    /// RANSAC found fewer than 4 inliers. LEAR would return the identity pose unflagged (§8.3);
+    /// we report "no pose" instead.
+    NoPose {
+        /// Matches given to PnP.
+        matches: usize,
+        /// RANSAC inliers.
+        num_inliers: usize,
+    },
+}
+
+/// LEAR's `(q, t)` for a flagged frame: `q = (1, 0, 0, 0)`, `t = (1, 1, 1)` (§8.2; EVLoc: zeros).
+pub const LEAR_FAILURE_PREDICTION: ([f64; 4], [f64; 3]) = ([1.0, 0.0, 0.0, 0.0], [1.0, 1.0, 1.0]);
+
+/// Bad Flow2Pose input.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[allow(missing_docs)] // fields are described by the messages
+pub enum FlowPoseError {
+    #[error("field `{field}` has {got} values, expected {expected} for a {height}×{width} crop")]
+    Shape { field: &'static str, got: usize, expected: usize, height: usize, width: usize },
+    #[error("field `{field}`[{index}] is not finite ({value})")]
+    NonFinite { field: &'static str, index: usize, value: f64 },
+    #[error("field `{field}`: {reason}")]
+    Invalid { field: &'static str, reason: String },
+    #[error("PnP failed")]
+    Pnp(#[source] PnpError),
+}
+
+/// §8.1: the deterministic row-major emulation of `visibility.image_warp_index`.
+///
+/// The flow is truncated toward zero (`.int()`); a source pixel with non-zero integer flow whose
+/// target lies inside the crop competes in the z-test `warp[target] > depth[source]` (warp starts
+/// at 1000). Quirks kept on purpose (§8.1, §11.2 item 4): earlier winners are not cleared when a
+/// closer source arrives later, sources with depth 0 compete (and win), and a recorded target of
+/// (0, 0) is indistinguishable from "none". Returns (source, target) pixels of the kept sources,
+/// in row-major order: recorded target ≠ (0, 0) and depth > 0.
+pub fn warp_matches(input: &FlowPoseInput) -> Result<Vec<((usize, usize), (usize, usize))>, FlowPoseError> {
+    validate(input)?;
+    let (h, w) = (input.height, input.width);
+    let hw = h * w;
+    let mut warp = vec![1000.0f32; hw];
+    let mut record = vec![(0usize, 0usize); hw];
+    for r in 0..h {
+        for c in 0..w {
+            let src = r * w + c;
+            let du = input.flow[src].trunc() as i64;
+            let dv = input.flow[hw + src].trunc() as i64;
+            if du == 0 && dv == 0 {
+                continue;
+            }
+            let (tr, tc) = (r as i64 + dv, c as i64 + du);
+            if tr < 0 || tc < 0 || tr >= h as i64 || tc >= w as i64 {
+                continue;
+            }
+            let target = tr as usize * w + tc as usize;
+            let d = input.depth[src];
+            if warp[target] > d {
+                warp[target] = d;
+                record[src] = (tr as usize, tc as usize);
+            }
+        }
+    }
+    Ok((0..hw)
+        .filter(|&src| record[src] != (0, 0) && input.depth[src] > 0.0)
+        .map(|src| ((src / w, src % w), record[src]))
+        .collect())
+}
+
+/// §8.1–8.2: the matches with their back-projected 3D points, using the crop-adjusted principal
+/// point `cx′ = cx − crop_col`, `cy′ = cy − crop_row` and both focal lengths.
+pub fn flow_matches(input: &FlowPoseInput) -> Result<Vec<FlowMatch>, FlowPoseError> {
+    let pairs = warp_matches(input)?;
+    let [fx, fy, cx, cy] = input.calib;
+    let (cx_crop, cy_crop) = (cx - input.crop_col, cy - input.crop_row);
+    Ok(pairs
+        .into_iter()
+        .map(|(source, target)| {
+            let (r, c) = source;
+            let z = f64::from(input.depth[r * input.width + c]) * input.max_depth;
+            let p_init = Point3::new((c as f64 - cx_crop) * z / fx, (r as f64 - cy_crop) * z / fy, z);
+            FlowMatch { source, target, p_init }
+        })
+        .collect())
+}
+
+/// LEAR's Flow2Pose (§8): matches, then PnP with `options` (use [`PnpOptions::lear_exact`] for
+/// LEAR's call) on a SIMPLE_PINHOLE camera `[fx, cx′, cy′]` (fy only builds the 3D points).
+pub fn flow_to_pose(input: &FlowPoseInput, options: &PnpOptions) -> Result<FlowPoseOutcome, FlowPoseError> {
+    let matches = flow_matches(input)?;
+    if matches.len() < 4 {
+        return Ok(FlowPoseOutcome::TooFewMatches { matches: matches.len() });
+    }
+    let [fx, _, cx, cy] = input.calib;
+    let camera = Camera::SimplePinhole { f: fx, cx: cx - input.crop_col, cy: cy - input.crop_row };
+    let points2d: Vec<Point2<f64>> = matches.iter().map(|m| Point2::new(m.target.1 as f64, m.target.0 as f64)).collect();
+    let points3d: Vec<Point3<f64>> = matches.iter().map(|m| m.p_init).collect();
+    match estimate_absolute_pose(&points2d, &points3d, &camera, options) {
+        Ok(pnp) => {
+            let inlier_pixels = matches.iter().zip(&pnp.inliers).filter(|(_, b)| **b).map(|(m, _)| m.source).collect();
+            Ok(FlowPoseOutcome::Pose(FlowPose {
+                est_from_init: pnp.cam_from_world,
+                inlier_pixels,
+                num_matches: matches.len(),
+                pnp,
+            }))
+        }
+        Err(PnpError::NoPose { num_inliers, .. }) => Ok(FlowPoseOutcome::NoPose { matches: matches.len(), num_inliers }),
+        Err(e) => Err(FlowPoseError::Pnp(e)),
+    }
+}
+
+/// The isometry of LEAR's `(q, t)` pair (a helper for metrics on legacy predictions).
+pub fn isometry_from_legacy(q_wxyz: [f64; 4], t: [f64; 3]) -> Isometry3<f64> {
+    let q = UnitQuaternion::new_normalize(nalgebra::Quaternion::new(q_wxyz[0], q_wxyz[1], q_wxyz[2], q_wxyz[3]));
+    Isometry3::from_parts(Translation3::new(t[0], t[1], t[2]), q)
+}
+
+fn validate(input: &FlowPoseInput) -> Result<(), FlowPoseError> {
+    let (h, w) = (input.height, input.width);
+    let hw = h.checked_mul(w).ok_or(FlowPoseError::Invalid { field: "height×width", reason: "overflows".into() })?;
+    let shape = |field, got, expected| FlowPoseError::Shape { field, got, expected, height: h, width: w };
+    if input.flow.len() != 2 * hw {
+        return Err(shape("flow", input.flow.len(), 2 * hw));
+    }
+    if input.depth.len() != hw {
+        return Err(shape("depth", input.depth.len(), hw));
+    }
+    let non_finite = |field, values: &[f32]| {
+        values
+            .iter()
+            .position(|v| !v.is_finite())
+            .map(|index| FlowPoseError::NonFinite { field, index, value: f64::from(values[index]) })
+    };
+    if let Some(e) = non_finite("flow", input.flow).or_else(|| non_finite("depth", input.depth)) {
+        return Err(e);
+    }
+    let [fx, fy, cx, cy] = input.calib;
+    if !(fx.is_finite() && fy.is_finite() && fx > 0.0 && fy > 0.0 && cx.is_finite() && cy.is_finite()) {
+        return Err(FlowPoseError::Invalid { field: "calib", reason: format!("need finite intrinsics with fx, fy > 0, got {:?}", input.calib) });
+    }
+    if !(input.crop_row.is_finite() && input.crop_col.is_finite()) {
+        return Err(FlowPoseError::Invalid { field: "crop offset", reason: "not finite".into() });
+    }
+    if !(input.max_depth.is_finite() && input.max_depth > 0.0) {
+        return Err(FlowPoseError::Invalid { field: "max_depth", reason: format!("need a finite value > 0 m, got {}", input.max_depth) });
+    }
+    Ok(())
+}
