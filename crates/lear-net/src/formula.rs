@@ -5,7 +5,7 @@
 //! [`apply_formula`] fills any burn module BY NAME: it lists the module's tensors with their
 //! PyTorch-style paths (BatchNorm `gamma`/`beta` read as `weight`/`bias`), maps each path to the
 //! official key with a caller-given function (the inverse of the import remaps, e.g.
-//! `import::evloc_official_key`), evaluates the formula for that key and shape, and loads
+//! [`crate::import::evloc_official_key`]), evaluates the formula for that key and shape, and loads
 //! the result through burn's store API.
 
 use burn::module::Module;

@@ -12,6 +12,8 @@
 //! - [`sampling`]: `coords_grid` and RAFT's `bilinear_sampler`.
 //! - [`evloc`]: [`BackboneEvent`], the EVLoc network, its inference API (§2.2).
 //! - [`formula`]: the parity fixture's formula weights, applied to any module by name.
+//! - [`import`]: official `.pth` import through burn's `PytorchStore` (§2.11 key mapping).
+//! - [`weights`]: our own model files (burnpack + architecture and config metadata).
 //! - [`error`]: [`NetError`].
 #![warn(missing_docs)]
 
@@ -22,16 +24,20 @@ pub mod error;
 pub mod evloc;
 pub mod extractor;
 pub mod formula;
+pub mod import;
 pub mod sampling;
 pub mod update;
 pub mod upsample;
 pub mod warp;
+pub mod weights;
 
 pub use config::NetConfig;
 pub use corr::CorrPyramid;
 pub use error::NetError;
 pub use evloc::{BackboneEvent, Encoded, FlowOutput, IterOutput, IterState, Recurrence};
 pub use formula::{apply_formula, formula_values};
+pub use import::{EVLOC_KEYS, ImportReport, KeyMapping, evloc_official_key, import_pytorch};
+pub use weights::{load_evloc, save_evloc};
 pub use extractor::{BasicEncoder, BasicEncoderConfig, NormFn, ResidualBlock, ResidualBlockConfig};
 pub use sampling::{bilinear_sampler, coords_grid};
 pub use update::{BasicMotionEncoder, BasicUpdateBlock, FlowHead, MaskHead, SepConvGRU, SepConvGRUConfig, UpdateOutput};

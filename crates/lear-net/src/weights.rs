@@ -1,0 +1,107 @@
+//! Our own weight format for trained and imported models: one burnpack file holding the
+//! tensors (with burn's parameter ids, so optimizer state can be resumed) and, as metadata, the
+//! architecture name and the [`NetConfig`] it was built with (style.md §3).
+
+use std::path::Path;
+
+use burn::config::{Config, config_to_json};
+use burn::module::Module;
+use burn::store::burn_pack::Reader;
+use burn::store::{BurnpackStore, ModuleSnapshot};
+use burn::tensor::Device;
+
+use crate::config::NetConfig;
+use crate::error::NetError;
+use crate::evloc::BackboneEvent;
+
+/// Metadata key of the architecture name (`evloc`, `lear`).
+pub const ARCH_KEY: &str = "lear.arch";
+/// Metadata key of the JSON network configuration.
+pub const CONFIG_KEY: &str = "lear.config";
+
+/// Writes `model` to `path` in burnpack format, tagged with `arch` and `config` (JSON).
+/// The file is written next to `path` first and renamed, so a crash never leaves half a file.
+pub fn save_model<M: Module>(model: &M, arch: &str, config_json: &str, path: &Path) -> Result<(), NetError> {
+    let save_err = |message: String| NetError::Save { path: path.to_path_buf(), message };
+    let mut tmp_name = path.file_name().ok_or_else(|| save_err("not a file path".into()))?.to_os_string();
+    tmp_name.push(".tmp");
+    let tmp = path.with_file_name(tmp_name);
+    let mut store = BurnpackStore::from_file(&tmp)
+        .auto_extension(false)
+        .overwrite(true)
+        .metadata(ARCH_KEY, arch)
+        .metadata(CONFIG_KEY, config_json);
+    model.save_into(&mut store).map_err(|e| save_err(e.to_string()))?;
+    std::fs::rename(&tmp, path).map_err(|e| save_err(e.to_string()))
+}
+
+/// Reads the architecture name and configuration JSON of a model file written by [`save_model`].
+pub fn read_header(path: &Path) -> Result<(String, String), NetError> {
+    let load_err = |message: String| NetError::Load { path: path.to_path_buf(), message };
+    let reader = Reader::from_file(path).map_err(|e| load_err(e.to_string()))?;
+    let meta = reader.metadata();
+    let get = |key: &str| meta.get(key).cloned().ok_or_else(|| load_err(format!("metadata `{key}` is missing (not a lear model file)")));
+    Ok((get(ARCH_KEY)?, get(CONFIG_KEY)?))
+}
+
+/// Loads the tensors of `path` into `model`; every model tensor must be in the file and every
+/// file tensor in the model.
+pub fn load_into<M: Module>(model: M, path: &Path) -> Result<M, NetError> {
+    let load_err = |message: String| NetError::Load { path: path.to_path_buf(), message };
+    let mut store = BurnpackStore::from_file(path).auto_extension(false).allow_partial(true);
+    let mut model = model;
+    let result = model.load_from(&mut store).map_err(|e| load_err(e.to_string()))?;
+    if !result.errors.is_empty() || !result.missing.is_empty() || !result.unused.is_empty() {
+        return Err(load_err(format!("{result}")));
+    }
+    Ok(model)
+}
+
+/// Saves an EVLoc model (arch `evloc`).
+pub fn save_evloc(model: &BackboneEvent, path: &Path) -> Result<(), NetError> {
+    save_model(model, "evloc", &config_to_json(&model.config), path)
+}
+
+/// Loads an EVLoc model written by [`save_evloc`] onto `device`.
+pub fn load_evloc(path: &Path, device: &Device) -> Result<BackboneEvent, NetError> {
+    let load_err = |message: String| NetError::Load { path: path.to_path_buf(), message };
+    let (arch, config_json) = read_header(path)?;
+    if arch != "evloc" {
+        return Err(load_err(format!("the file holds a `{arch}` model, not `evloc`")));
+    }
+    let config = NetConfig::load_binary(config_json.as_bytes()).map_err(|e| load_err(format!("metadata `{CONFIG_KEY}`: {e}")))?;
+    let model = BackboneEvent::new(&config, device)?;
+    load_into(model, path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::tensor::{Distribution, Tensor};
+
+    #[test]
+    fn save_load_round_trip_keeps_weights_and_config() {
+        let device = Device::flex();
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("m.bpk");
+        let model = BackboneEvent::new(&NetConfig::tiny(), &device).unwrap();
+        save_evloc(&model, &path).unwrap();
+        let loaded = load_evloc(&path, &device).unwrap();
+        assert_eq!(loaded.config, NetConfig::tiny());
+        let d = Tensor::<4>::random([1, 1, 32, 32], Distribution::Uniform(0.0, 1.0), &device);
+        let e = Tensor::<4>::random([1, 2, 32, 32], Distribution::Uniform(0.0, 1.0), &device);
+        let a = model.forward(d.clone(), e.clone(), 2, false).unwrap().flow_up;
+        let b = loaded.forward(d, e, 2, false).unwrap().flow_up;
+        assert_eq!((a - b).abs().max().into_scalar::<f32>(), 0.0);
+    }
+
+    #[test]
+    fn wrong_files_are_named_errors() {
+        let device = Device::flex();
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("junk.bpk");
+        std::fs::write(&path, b"not a burnpack").unwrap();
+        let err = load_evloc(&path, &device).unwrap_err().to_string();
+        assert!(err.contains("junk.bpk"), "{err}");
+    }
+}
