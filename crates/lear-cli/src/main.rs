@@ -10,6 +10,7 @@ use clap::{Parser, Subcommand};
 
 mod bench;
 // Subcommand modules (one line each, alphabetical).
+mod net;
 
 #[derive(Parser)]
 #[command(name = "lear", version, about = "Event-camera localisation in LiDAR maps (LEAR, EVLoc)")]
@@ -27,6 +28,8 @@ enum Command {
     #[command(subcommand)]
     Bench(bench::BenchCommand),
     // Subcommand variants (one per module).
+    /// Import an official PyTorch checkpoint (EVLoc) into a lear model file.
+    Import(net::ImportArgs),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -39,5 +42,6 @@ fn main() -> anyhow::Result<()> {
     match cli.command {
         Command::Bench(cmd) => bench::run(cmd),
         // Subcommand dispatch (one arm per module).
+        Command::Import(args) => net::run_import(args),
     }
 }

@@ -18,9 +18,12 @@ use std::path::Path;
 
 use burn::module::Module;
 use burn::store::{ModuleSnapshot, PytorchStore};
+use burn::tensor::Device;
 use regex::Regex;
 
+use crate::config::NetConfig;
 use crate::error::NetError;
+use crate::evloc::BackboneEvent;
 
 /// A two-way mapping between official state-dict keys and our module paths.
 #[derive(Debug, Clone, Copy)]
@@ -121,6 +124,13 @@ pub fn import_pytorch<M: Module>(model: M, path: &Path, mapping: &KeyMapping) ->
         return Err(load_err(format!("{} keys of the file match no model tensor: {}", unexpected.len(), unexpected.join(", "))));
     }
     Ok((model, ImportReport { applied: result.applied.len(), ignored }))
+}
+
+/// Imports an official EVLoc checkpoint (`Backbone_Event`, saved by main.py through
+/// DataParallel) into a default-config [`BackboneEvent`] on `device`.
+pub fn import_evloc(path: &Path, device: &Device) -> Result<(BackboneEvent, ImportReport), NetError> {
+    let model = BackboneEvent::new(&NetConfig::default(), device)?;
+    import_pytorch(model, path, &EVLOC_KEYS)
 }
 
 #[cfg(test)]
