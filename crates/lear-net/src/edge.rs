@@ -5,6 +5,10 @@
 //! parameter paths are the official state-dict keys (`edge_layer2.1.weight`, `netVggOne.2.bias`, …)
 //! and a checkpoint imports without index remapping (§2.11).
 
+// The official HED attribute names (`netScoreOne`, `netVggOne`, …) are our field names, so that
+// checkpoints import by name; burn's derive turns them into local variables too.
+#![allow(non_snake_case)]
+
 use burn::nn::conv::Conv2d;
 use burn::prelude::*;
 use burn::tensor::activation::{relu, sigmoid};

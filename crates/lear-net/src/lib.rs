@@ -10,6 +10,9 @@
 //! - [`upsample`]: convex ×8 upsampling (§2.6).
 //! - [`warp`]: validity-masked backward warp (§2.7).
 //! - [`sampling`]: `coords_grid` and RAFT's `bilinear_sampler`.
+//! - [`edge`]: the HED VGG trunk, [`DecoderEdge`] and HEAD's [`EdgeDetector`] (§2.3.1, §2.3.4, §2.8).
+//! - [`fusion`]: [`EncoderEdgeFusion`], LEAR's CFF depth encoder (§2.3.1).
+//! - [`lear`]: [`BackboneEdgeFF`], the LEAR network with IFR, and the CFF-only ablation (§2.3, §1.3).
 //! - [`evloc`]: [`BackboneEvent`], the EVLoc network, its inference API (§2.2).
 //! - [`formula`]: the parity fixture's formula weights, applied to any module by name.
 //! - [`import`]: official `.pth` import through burn's `PytorchStore` (§2.11 key mapping).
@@ -20,11 +23,14 @@
 pub mod config;
 pub mod conv;
 pub mod corr;
+pub mod edge;
 pub mod error;
 pub mod evloc;
 pub mod extractor;
 pub mod formula;
+pub mod fusion;
 pub mod import;
+pub mod lear;
 pub mod sampling;
 pub mod update;
 pub mod upsample;
@@ -33,8 +39,11 @@ pub mod weights;
 
 pub use config::NetConfig;
 pub use corr::CorrPyramid;
+pub use edge::{DecoderEdge, DecoderEdgeConfig, EdgeDetector, EdgeDetectorConfig, EdgeFeatures};
 pub use error::NetError;
 pub use evloc::{BackboneEvent, Encoded, FlowOutput, IterOutput, IterState, Recurrence};
+pub use fusion::EncoderEdgeFusion;
+pub use lear::{BackboneEdgeFF, EdgeUpdateBlock, LearConfig, LearEncoded, LearIterOutput, LearOutput, LearRecurrence, LearState};
 pub use formula::{apply_formula, formula_values};
 pub use import::{EVLOC_KEYS, ImportReport, KeyMapping, evloc_official_key, import_pytorch};
 pub use weights::{load_evloc, save_evloc};

@@ -1,0 +1,179 @@
+//! The z-buffer depth image with its point-index image (`visibility.depth_image`,
+//! lear-reference.md §4.3, §12 item 3).
+//!
+//! Official behaviour: depth initialised to 1000, atomic float minimum per pixel, then pixels
+//! still at 1000 set to 0. The official kernel writes the point index **unconditionally**, so the
+//! last writer wins, which is a race and not necessarily the nearest point (§11.2 item 4). Here
+//! the index is deterministic: the nearest point wins, and among equal depths the lower index.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use rayon::prelude::*;
+
+use crate::image::{DepthImage, IndexImage, NO_POINT};
+use crate::projection::PixelDepth;
+
+/// The official initial depth, metres: points at this depth or beyond never enter the image.
+pub const ZBUFFER_INIT_DEPTH: f32 = 1000.0;
+
+/// A depth image (metres, 0 = empty) and the index image of the point that owns each pixel
+/// ([`NO_POINT`] = none). Both have the same size.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ZBuffer {
+    /// Per-pixel depth, metres; 0 where no point landed.
+    pub depth: DepthImage,
+    /// Per-pixel owner index; [`NO_POINT`] where no point landed.
+    pub index: IndexImage,
+}
+
+impl ZBuffer {
+    /// An empty `width × height` buffer (depth 0, no owners).
+    pub fn empty(width: usize, height: usize) -> Self {
+        ZBuffer {
+            depth: DepthImage::new(width, height, 0.0),
+            index: IndexImage::new(width, height, NO_POINT),
+        }
+    }
+
+    /// Image width.
+    pub fn width(&self) -> usize {
+        self.depth.width
+    }
+
+    /// Image height.
+    pub fn height(&self) -> usize {
+        self.depth.height
+    }
+}
+
+/// Sort key: depth bits (monotone for positive floats) high, signed index (offset to unsigned)
+/// low, so `min` picks the nearest point and then the lower index.
+fn key(depth: f32, index: i32) -> u64 {
+    ((depth.to_bits() as u64) << 32) | (index as i64 - i32::MIN as i64) as u64
+}
+
+const EMPTY_KEY: u64 = u64::MAX;
+
+/// Renders the z-buffer of `points` into a `width × height` image (§4.3). Deterministic and
+/// independent of the point order: each pixel gets the smallest depth, and the index of the
+/// point with that depth (ties: lower index). Points outside the image, with depth ≤ 0 or NaN,
+/// or at ≥ 1000 m ([`ZBUFFER_INIT_DEPTH`]) are ignored. Runs on all rayon threads (one atomic
+/// 64-bit minimum per point).
+pub fn render_zbuffer(width: usize, height: usize, points: &[PixelDepth]) -> ZBuffer {
+    let keys: Vec<AtomicU64> = (0..width * height)
+        .map(|_| AtomicU64::new(EMPTY_KEY))
+        .collect();
+    points.par_chunks(32 * 1024).for_each(|chunk| {
+        for p in chunk {
+            let (row, col) = (p.row as usize, p.col as usize);
+            let bad_depth = p.depth.is_nan() || p.depth <= 0.0 || p.depth >= ZBUFFER_INIT_DEPTH;
+            if row >= height || col >= width || bad_depth {
+                continue;
+            }
+            keys[row * width + col].fetch_min(key(p.depth, p.index), Ordering::Relaxed);
+        }
+    });
+    let (depth, index): (Vec<f32>, Vec<i32>) = keys
+        .into_par_iter()
+        .map(|k| {
+            let k = k.into_inner();
+            if k == EMPTY_KEY {
+                (0.0, NO_POINT)
+            } else {
+                (
+                    f32::from_bits((k >> 32) as u32),
+                    ((k & 0xffff_ffff) as i64 + i32::MIN as i64) as i32,
+                )
+            }
+        })
+        .unzip();
+    ZBuffer {
+        depth: DepthImage {
+            width,
+            height,
+            data: depth,
+        },
+        index: IndexImage {
+            width,
+            height,
+            data: index,
+        },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn pd(row: u32, col: u32, depth: f32, index: i32) -> PixelDepth {
+        PixelDepth {
+            row,
+            col,
+            depth,
+            index,
+        }
+    }
+
+    #[test]
+    fn nearest_wins_and_ties_go_to_the_lower_index() {
+        let points = [
+            pd(1, 2, 5.0, 0),
+            pd(1, 2, 3.0, 1), // nearer: wins
+            pd(1, 2, 4.0, 2),
+            pd(0, 0, 7.0, 9), // tie at 7 m: index 4 wins over 9 whatever the order
+            pd(0, 0, 7.0, 4),
+            pd(0, 0, 7.0, 6),
+            pd(2, 3, 2.0, 1), // same dummy index for several points (depth input, §4.5 step 6)
+            pd(2, 3, 1.5, 1),
+        ];
+        let zb = render_zbuffer(4, 3, &points);
+        assert_eq!((zb.depth[(1, 2)], zb.index[(1, 2)]), (3.0, 1));
+        assert_eq!((zb.depth[(0, 0)], zb.index[(0, 0)]), (7.0, 4));
+        assert_eq!((zb.depth[(2, 3)], zb.index[(2, 3)]), (1.5, 1));
+        assert_eq!((zb.depth[(0, 1)], zb.index[(0, 1)]), (0.0, NO_POINT));
+        let mut reversed = points;
+        reversed.reverse();
+        assert_eq!(render_zbuffer(4, 3, &reversed), zb);
+    }
+
+    /// The official init of 1000: points at or beyond 1000 m leave the pixel empty (0), like
+    /// pixels that no point reaches; invalid depths are ignored.
+    #[test]
+    fn far_and_invalid_points_leave_pixels_empty() {
+        let points = [
+            pd(0, 0, 1000.0, 0),
+            pd(0, 1, 1500.0, 1),
+            pd(0, 2, f32::NAN, 2),
+            pd(0, 3, -1.0, 3),
+            pd(5, 0, 1.0, 4),
+        ];
+        let zb = render_zbuffer(4, 1, &points);
+        assert_eq!(zb, ZBuffer::empty(4, 1));
+        assert_eq!(render_zbuffer(0, 0, &points), ZBuffer::empty(0, 0));
+        assert_eq!(render_zbuffer(3, 2, &[]), ZBuffer::empty(3, 2));
+    }
+
+    proptest! {
+        /// The result is the per-pixel minimum (depth, index) of a sequential reference.
+        #[test]
+        fn matches_a_sequential_minimum(
+            pts in proptest::collection::vec((0u32..5, 0u32..4, 1u32..6, 0i32..20), 0..200)
+        ) {
+            let points: Vec<PixelDepth> = pts.iter().map(|&(r, c, d, i)| pd(r, c, d as f32 * 0.5, i)).collect();
+            let zb = render_zbuffer(4, 5, &points);
+            let mut best = vec![None::<(f32, i32)>; 20];
+            for p in &points {
+                let slot = &mut best[p.row as usize * 4 + p.col as usize];
+                let cand = (p.depth, p.index);
+                if slot.is_none_or(|b| cand.0 < b.0 || (cand.0 == b.0 && cand.1 < b.1)) {
+                    *slot = Some(cand);
+                }
+            }
+            for (k, b) in best.iter().enumerate() {
+                let (d, i) = b.unwrap_or((0.0, NO_POINT));
+                prop_assert_eq!((zb.depth.data[k], zb.index.data[k]), (d, i));
+            }
+        }
+    }
+}

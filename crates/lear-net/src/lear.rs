@@ -1,0 +1,441 @@
+//! LEAR, the dual-task network `Backbone_Edge_FF` (lear-reference.md §2.3): the CFF depth encoder
+//! ([`EncoderEdgeFusion`]), the event encoder, the context encoder, the correlation enhanced by the
+//! 1/8 edge feature, RAFT's update block, and Iterative Feature Refinement (IFR): after each flow
+//! update the event features are warped by the new flow and refresh the edge feature e4 through
+//! an edge SepConvGRU; the HED decoder turns the edge list into an edge map at every iteration.
+//!
+//! The same struct with `ifr = false` is the "(a) CFF only" ablation (§1.3, §2.8): the CFF
+//! encoder and the decoder applied once to the initial edge list, then plain RAFT iterations
+//! (no correlation enhancement, no edge GRU).
+//!
+//! Field names are the official state-dict names (`fnet_lidar`, `fnet_event`, `cnet`,
+//! `update_block`, `edge_detector`, `edge_update_block.gru`, `enhance_corr_layer`).
+
+use burn::config::Config;
+use burn::module::Module;
+use burn::nn::conv::Conv2d;
+use burn::tensor::activation::{relu, sigmoid, tanh};
+use burn::tensor::{Device, Tensor};
+
+use crate::config::NetConfig;
+use crate::conv::{ConvInit, conv2d};
+use crate::corr::CorrPyramid;
+use crate::edge::{DecoderEdge, DecoderEdgeConfig, EdgeFeatures, VGG_WIDTHS};
+use crate::error::NetError;
+use crate::evloc::{IterState, Recurrence};
+use crate::extractor::{BasicEncoder, BasicEncoderConfig, NormFn};
+use crate::fusion::EncoderEdgeFusion;
+use crate::sampling::coords_grid;
+use crate::update::{BasicUpdateBlock, SepConvGRU, SepConvGRUConfig};
+use crate::upsample::convex_upsample;
+use crate::warp::warp;
+
+/// Every width and count of LEAR: the flow network's ([`NetConfig`]) plus the edge branch's.
+/// Defaults are the paper's (27,766,239 parameters, §2.10).
+#[derive(Config, Debug, PartialEq)]
+pub struct LearConfig {
+    /// The RAFT parts: encoders, correlation, update block.
+    #[config(default = "NetConfig::new()")]
+    pub net: NetConfig,
+    /// Widths of the five VGG stages (e1..e5); e4 (index 3) must be even: its first half is
+    /// the edge-GRU hidden state, its second half the fixed context (§2.3.3).
+    #[config(default = "VGG_WIDTHS")]
+    pub edge_widths: [usize; 5],
+    /// Iterative Feature Refinement on (LEAR) or off (the "(a) CFF only" ablation, §1.3).
+    #[config(default = true)]
+    pub ifr: bool,
+}
+
+impl Default for LearConfig {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl LearConfig {
+    /// A small LEAR for CPU training and gradient checks (inputs ≥ 32 px, multiples of 8).
+    pub fn tiny() -> Self {
+        Self::new().with_net(NetConfig::tiny()).with_edge_widths([4, 6, 8, 10, 12])
+    }
+
+    /// Checks every width: the flow network's, all edge widths positive, e4 even.
+    pub fn validate(&self) -> Result<(), NetError> {
+        self.net.validate()?;
+        if let Some(i) = self.edge_widths.iter().position(|&w| w == 0) {
+            let field = ["edge_widths[0]", "edge_widths[1]", "edge_widths[2]", "edge_widths[3]", "edge_widths[4]"][i];
+            return Err(NetError::Config { field, value: "0".into(), reason: "must be positive" });
+        }
+        if self.edge_widths[3] % 2 != 0 {
+            return Err(NetError::Config {
+                field: "edge_widths[3]",
+                value: self.edge_widths[3].to_string(),
+                reason: "must be even (e4 splits into the edge-GRU hidden state and context)",
+            });
+        }
+        Ok(())
+    }
+
+    /// Edge-GRU hidden channels: half of e4 (256 officially).
+    pub fn edge_hidden_dim(&self) -> usize {
+        self.edge_widths[3] / 2
+    }
+}
+
+/// `EdgeUpdateBlock` (§2.3.2): the edge SepConvGRU (hidden 256, input 256 context + 256 warped
+/// event features); official key `edge_update_block.gru.*`.
+#[derive(Module, Debug)]
+pub struct EdgeUpdateBlock {
+    /// SepConvGRU(hidden = e4/2, input = e4/2 + feature_dim).
+    pub gru: SepConvGRU,
+}
+
+impl EdgeUpdateBlock {
+    /// h_ED′ = GRU(h_ED, concat(c_ED, warped F_EV)); all [N, ·, H/8, W/8].
+    pub fn forward(&self, hidden: Tensor<4>, context: Tensor<4>, warped_event: Tensor<4>) -> Tensor<4> {
+        self.gru.forward(hidden, Tensor::cat(vec![context, warped_event], 1))
+    }
+}
+
+/// LEAR, `Backbone_Edge_FF` (§2.3), or with `config.ifr = false` the CFF-only ablation.
+#[derive(Module, Debug)]
+pub struct BackboneEdgeFF {
+    /// CFF depth encoder: F_D and the edge list.
+    pub fnet_lidar: EncoderEdgeFusion,
+    /// F_EV: BasicEncoder(2 → feature_dim, instance).
+    pub fnet_event: BasicEncoder,
+    /// Context: BasicEncoder(1 → hidden + context, batch) on the depth.
+    pub cnet: BasicEncoder,
+    /// RAFT update block (§2.4).
+    pub update_block: BasicUpdateBlock,
+    /// HED decoder (§2.3.4).
+    pub edge_detector: DecoderEdge,
+    /// Edge GRU (IFR only).
+    pub edge_update_block: Option<EdgeUpdateBlock>,
+    /// 1×1 conv (corr + e4 = 836 → 324 channels), bias, no activation (IFR only).
+    pub enhance_corr_layer: Option<Conv2d>,
+    /// The widths and counts this model was built with.
+    #[module(skip)]
+    pub config: LearConfig,
+}
+
+/// The encoder outputs.
+#[derive(Debug, Clone)]
+pub struct LearEncoded {
+    /// F_D [B, feature_dim, H/8, W/8] (`flow_layer5` output).
+    pub f_d: Tensor<4>,
+    /// F_EV [B, feature_dim, H/8, W/8].
+    pub f_ev: Tensor<4>,
+    /// Context encoder output before the split [B, hidden + context, H/8, W/8].
+    pub cnet_out: Tensor<4>,
+    /// The initial edge list [x_edge (size only), e1, e2, e3, e4, e5].
+    pub edges: EdgeFeatures,
+}
+
+/// What stays fixed during the iterations.
+#[derive(Debug, Clone)]
+pub struct LearRecurrence {
+    /// Correlation pyramid, context features and base grid, as in EVLoc.
+    pub flow: Recurrence,
+    /// F_EV, warped by the flow at every iteration.
+    pub f_ev: Tensor<4>,
+    /// The edge list; its e4 is the initial one, replaced per iteration by [h_ED, c_ED].
+    pub edges: EdgeFeatures,
+    /// c_ED: the second half of the initial e4, fixed for all iterations [B, e4/2, H/8, W/8].
+    pub edge_context: Tensor<4>,
+}
+
+/// The recurrent state between iterations.
+#[derive(Debug, Clone)]
+pub struct LearState {
+    /// coords1 and the flow-GRU hidden state.
+    pub flow: IterState,
+    /// h_ED, the edge-GRU hidden state (first half of e4) [B, e4/2, H/8, W/8].
+    pub edge_hidden: Tensor<4>,
+}
+
+/// Everything one iteration computes.
+#[derive(Debug, Clone)]
+pub struct LearIterOutput {
+    /// Correlation lookup at the incoming (detached) coords1 [B, 324, H/8, W/8].
+    pub corr: Tensor<4>,
+    /// The correlation fed to the update block: enhanced with e4 (IFR) or `corr` itself.
+    pub corr_enhanced: Tensor<4>,
+    /// Convex-upsampling mask (× 0.25) [B, 576, H/8, W/8].
+    pub up_mask: Tensor<4>,
+    /// State after the iteration (the edge hidden state unchanged without IFR).
+    pub state: LearState,
+    /// 1/8 flow after the update [B, 2, H/8, W/8].
+    pub flow8: Tensor<4>,
+    /// Full-resolution flow [B, 2, H, W] (px).
+    pub flow_up: Tensor<4>,
+    /// warp(F_EV, flow8), the edge-GRU input (IFR only).
+    pub warped_event: Option<Tensor<4>>,
+    /// Decoder logit (pre-sigmoid) [B, 1, H, W], when the edge map was asked for (IFR only).
+    pub edge_logit: Option<Tensor<4>>,
+}
+
+/// The inference result.
+#[derive(Debug, Clone)]
+pub struct LearOutput {
+    /// Full-resolution flow of the last iteration [B, 2, H, W] (px).
+    pub flow_up: Tensor<4>,
+    /// 1/8 flow of the last iteration [B, 2, H/8, W/8].
+    pub flow8: Tensor<4>,
+    /// Edge probability of the last iteration (CFF-only: the single map) [B, 1, H, W].
+    pub edge_prob: Tensor<4>,
+    /// Every iteration's full-resolution flow (empty unless `keep_all`).
+    pub flow_up_all: Vec<Tensor<4>>,
+    /// Every iteration's edge probability (empty unless `keep_all`; CFF-only: one map).
+    pub edge_prob_all: Vec<Tensor<4>>,
+}
+
+impl BackboneEdgeFF {
+    /// Builds LEAR (or CFF-only) with `config`'s widths and the official initialisation.
+    pub fn new(config: &LearConfig, device: &Device) -> Result<Self, NetError> {
+        config.validate()?;
+        let net = &config.net;
+        let encoder = |cin, cout, norm| BasicEncoderConfig::new(cin, cout, norm).with_widths(net.encoder_widths).init(device);
+        let e4 = config.edge_widths[3];
+        let hidden = config.edge_hidden_dim();
+        let (edge_update_block, enhance_corr_layer) = if config.ifr {
+            let gru = SepConvGRUConfig::new(hidden, e4 - hidden + net.feature_dim).init(device);
+            let enhance =
+                conv2d(net.corr_channels() + e4, net.corr_channels(), [1, 1], 1, [0, 0], ConvInit::PytorchDefault, device);
+            (Some(EdgeUpdateBlock { gru }), Some(enhance))
+        } else {
+            (None, None)
+        };
+        Ok(Self {
+            fnet_lidar: EncoderEdgeFusion::new(net, config.edge_widths, device),
+            fnet_event: encoder(2, net.feature_dim, NormFn::Instance),
+            cnet: encoder(1, net.hidden_dim + net.context_dim, NormFn::Batch),
+            update_block: BasicUpdateBlock::new(net, device),
+            edge_detector: DecoderEdgeConfig::new().with_channels(config.edge_widths).init(device),
+            edge_update_block,
+            enhance_corr_layer,
+            config: config.clone(),
+        })
+    }
+
+    /// Checks `depth` [B, 1, H, W] and `event` [B, 2, H, W] (same B, H, W; H, W multiples of 8
+    /// and ≥ [`NetConfig::min_input_size`]).
+    pub fn check_inputs(&self, depth: &Tensor<4>, event: &Tensor<4>) -> Result<(), NetError> {
+        let [b, c, h, w] = depth.dims();
+        if c != 1 {
+            return Err(NetError::InputShape { field: "depth", shape: depth.dims().to_vec(), expected: "[B, 1, H, W]".into() });
+        }
+        if event.dims() != [b, 2, h, w] {
+            return Err(NetError::InputShape {
+                field: "event",
+                shape: event.dims().to_vec(),
+                expected: format!("[{b}, 2, {h}, {w}] (the depth's batch and size)"),
+            });
+        }
+        self.config.net.check_input_size("depth", h, w)
+    }
+
+    /// Runs the encoders on `depth` [B, 1, H, W] in [0, ≈1] and `event` [B, 2, H, W] in [0, 1],
+    /// both first mapped to 2x − 1 (§2.3).
+    pub fn encode(&self, depth: Tensor<4>, event: Tensor<4>) -> Result<LearEncoded, NetError> {
+        self.check_inputs(&depth, &event)?;
+        let depth = depth * 2.0 - 1.0;
+        let event = event * 2.0 - 1.0;
+        let (f_d, edges) = self.fnet_lidar.forward(depth.clone());
+        Ok(LearEncoded { f_d, f_ev: self.fnet_event.forward(event), cnet_out: self.cnet.forward(depth), edges })
+    }
+
+    /// The fixed part of the recurrence and the initial state: coords1 = coords0, net = tanh
+    /// and inp = ReLU of the context halves, h_ED / c_ED = the halves of the initial e4.
+    pub fn start(&self, encoded: &LearEncoded) -> (LearRecurrence, LearState) {
+        let [b, c, h, w] = encoded.cnet_out.dims();
+        let hidden = self.config.net.hidden_dim;
+        let net = tanh(encoded.cnet_out.clone().slice([0..b, 0..hidden, 0..h, 0..w]));
+        let inp = relu(encoded.cnet_out.clone().slice([0..b, hidden..c, 0..h, 0..w]));
+        let pyramid = CorrPyramid::new(encoded.f_d.clone(), encoded.f_ev.clone(), self.config.net.corr_levels);
+        let coords0 = coords_grid(b, h, w, &encoded.f_d.device());
+        let e4 = encoded.edges.e4.clone();
+        let [_, c4, _, _] = e4.dims();
+        let half = self.config.edge_hidden_dim();
+        let edge_hidden = e4.clone().slice([0..b, 0..half, 0..h, 0..w]);
+        let edge_context = e4.slice([0..b, half..c4, 0..h, 0..w]);
+        let rec = LearRecurrence {
+            flow: Recurrence { pyramid, inp, coords0: coords0.clone() },
+            f_ev: encoded.f_ev.clone(),
+            edges: encoded.edges.clone(),
+            edge_context,
+        };
+        (rec, LearState { flow: IterState { coords1: coords0, net }, edge_hidden })
+    }
+
+    /// The current e4 = concat(h_ED, c_ED) (hidden first, §2.3.3 step 4).
+    fn e4(rec: &LearRecurrence, edge_hidden: Tensor<4>) -> Tensor<4> {
+        Tensor::cat(vec![edge_hidden, rec.edge_context.clone()], 1)
+    }
+
+    /// One iteration (§2.3.3): detach coords1, look up and (IFR) enhance the correlation with
+    /// e4, update, add Δ, upsample; then (IFR) warp F_EV by the new 1/8 flow, refresh h_ED with
+    /// the edge GRU and, if `output_edge`, decode the edge list with e4 = [h_ED′, c_ED]
+    /// (e5 is not recomputed).
+    pub fn step(&self, rec: &LearRecurrence, state: LearState, output_edge: bool) -> LearIterOutput {
+        let radius = self.config.net.corr_radius;
+        let coords1 = state.flow.coords1.detach();
+        let corr = rec.flow.pyramid.lookup(coords1.clone(), radius);
+        let corr_enhanced = match &self.enhance_corr_layer {
+            Some(enhance) => enhance.forward(Tensor::cat(vec![corr.clone(), Self::e4(rec, state.edge_hidden.clone())], 1)),
+            None => corr.clone(),
+        };
+        let flow = coords1.clone() - rec.flow.coords0.clone();
+        let update = self.update_block.forward(state.flow.net, rec.flow.inp.clone(), corr_enhanced.clone(), flow);
+        let coords1 = coords1 + update.delta_flow;
+        let flow8 = coords1.clone() - rec.flow.coords0.clone();
+        let flow_up = convex_upsample(flow8.clone(), update.up_mask.clone());
+        let (edge_hidden, warped_event, edge_logit) = match &self.edge_update_block {
+            Some(block) => {
+                let warped = warp(rec.f_ev.clone(), flow8.clone());
+                let hidden = block.forward(state.edge_hidden, rec.edge_context.clone(), warped.clone());
+                let logit = output_edge.then(|| {
+                    let mut edges = rec.edges.clone();
+                    edges.e4 = Self::e4(rec, hidden.clone());
+                    self.edge_detector.forward_logit(&edges)
+                });
+                (hidden, Some(warped), logit)
+            }
+            None => (state.edge_hidden, None, None),
+        };
+        LearIterOutput {
+            corr,
+            corr_enhanced,
+            up_mask: update.up_mask,
+            state: LearState { flow: IterState { coords1, net: update.net }, edge_hidden },
+            flow8,
+            flow_up,
+            warped_event,
+            edge_logit,
+        }
+    }
+
+    /// The whole network, `iters` iterations (12 in training, 24 at test time).
+    ///
+    /// With `keep_all`, every iteration's flow and edge map are returned (the sequence losses
+    /// need them; this is also what the official `test_mode=True` computes). Without it only the
+    /// last iteration's edge map is decoded: the other decoder runs would not change any output.
+    /// CFF-only decodes the initial edge list once.
+    ///
+    /// `depth` [B, 1, H, W] in [0, ≈1] (Z / max depth), `event` [B, 2, H, W] in [0, 1]; H, W
+    /// multiples of 8 and ≥ [`NetConfig::min_input_size`] (else an error).
+    pub fn forward(&self, depth: Tensor<4>, event: Tensor<4>, iters: usize, keep_all: bool) -> Result<LearOutput, NetError> {
+        if iters == 0 {
+            return Err(NetError::Config { field: "iters", value: "0".into(), reason: "at least one iteration is needed" });
+        }
+        let encoded = self.encode(depth, event)?;
+        let (rec, mut state) = self.start(&encoded);
+        let mut flow_up_all = Vec::new();
+        let mut edge_prob_all = Vec::new();
+        let mut last = None;
+        let mut edge_prob = if self.config.ifr { None } else { Some(self.edge_detector.forward(&rec.edges)) };
+        if let (Some(p), true) = (&edge_prob, keep_all) {
+            edge_prob_all.push(p.clone());
+        }
+        for i in 0..iters {
+            let out = self.step(&rec, state, keep_all || i + 1 == iters);
+            state = out.state;
+            if let Some(logit) = out.edge_logit {
+                let p = sigmoid(logit);
+                if keep_all {
+                    edge_prob_all.push(p.clone());
+                }
+                edge_prob = Some(p);
+            }
+            if keep_all {
+                flow_up_all.push(out.flow_up.clone());
+            }
+            last = Some((out.flow_up, out.flow8));
+        }
+        let (flow_up, flow8) = last.expect("iters ≥ 1 was checked");
+        let edge_prob = edge_prob.expect("IFR decodes at the last iteration; CFF-only before the loop");
+        Ok(LearOutput { flow_up, flow8, edge_prob, flow_up_all, edge_prob_all })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::tensor::Distribution;
+
+    #[test]
+    fn parameter_count_matches_the_reference() {
+        // lear-reference.md §2.10: Backbone_Edge_FF 27,766,239; enhance_corr_layer 271,188;
+        // edge_update_block 5,899,776; Decoder_Edge 1,483. burn's `num_params` also counts the
+        // running mean and variance of cnet's 1,440 BatchNorm channels, which §2.10 excludes.
+        let device = Device::flex();
+        let model = BackboneEdgeFF::new(&LearConfig::default(), &device).unwrap();
+        let bn_running = 2 * 1_440;
+        assert_eq!(model.num_params(), 27_766_239 + bn_running);
+        assert_eq!(model.enhance_corr_layer.as_ref().map(|c| c.num_params()), Some(271_188));
+        assert_eq!(model.edge_update_block.as_ref().map(|b| b.num_params()), Some(5_899_776));
+        assert_eq!(model.edge_detector.num_params(), 1_483);
+        // CFF only: no enhancement, no edge GRU.
+        let cff = BackboneEdgeFF::new(&LearConfig::default().with_ifr(false), &device).unwrap();
+        assert_eq!(cff.num_params(), 27_766_239 + bn_running - 271_188 - 5_899_776);
+    }
+
+    #[test]
+    fn rejects_bad_configs_and_inputs() {
+        let device = Device::flex();
+        let err = BackboneEdgeFF::new(&LearConfig::tiny().with_edge_widths([4, 6, 8, 9, 12]), &device).unwrap_err();
+        assert!(err.to_string().contains("edge_widths[3]"), "{err}");
+        let model = BackboneEdgeFF::new(&LearConfig::tiny(), &device).unwrap();
+        let d = Tensor::<4>::zeros([1, 1, 24, 40], &device);
+        let e = Tensor::<4>::zeros([1, 2, 24, 40], &device);
+        assert!(model.forward(d, e, 1, false).unwrap_err().to_string().contains("24×40"));
+        let d = Tensor::<4>::zeros([1, 1, 32, 40], &device);
+        let e = Tensor::<4>::zeros([1, 1, 32, 40], &device);
+        assert!(model.forward(d, e, 1, false).unwrap_err().to_string().contains("event"));
+    }
+
+    #[test]
+    fn forward_shapes_edges_and_iterations() {
+        let device = Device::flex();
+        let model = BackboneEdgeFF::new(&LearConfig::tiny(), &device).unwrap();
+        let d = Tensor::<4>::random([2, 1, 32, 48], Distribution::Uniform(0.0, 1.0), &device);
+        let e = Tensor::<4>::random([2, 2, 32, 48], Distribution::Uniform(0.0, 1.0), &device);
+        let all = model.forward(d.clone(), e.clone(), 3, true).unwrap();
+        assert_eq!(all.flow_up.dims(), [2, 2, 32, 48]);
+        assert_eq!(all.flow8.dims(), [2, 2, 4, 6]);
+        assert_eq!(all.edge_prob.dims(), [2, 1, 32, 48]);
+        assert_eq!((all.flow_up_all.len(), all.edge_prob_all.len()), (3, 3));
+        // keep_all only changes what is returned, not the last outputs.
+        let last = model.forward(d, e, 3, false).unwrap();
+        assert!(last.flow_up_all.is_empty() && last.edge_prob_all.is_empty());
+        assert_eq!((last.flow_up - all.flow_up).abs().max().into_scalar::<f32>(), 0.0);
+        assert_eq!((last.edge_prob - all.edge_prob_all[2].clone()).abs().max().into_scalar::<f32>(), 0.0);
+    }
+
+    #[test]
+    fn ifr_refreshes_only_the_hidden_half_of_e4() {
+        let device = Device::flex();
+        let model = BackboneEdgeFF::new(&LearConfig::tiny(), &device).unwrap();
+        let d = Tensor::<4>::random([1, 1, 32, 32], Distribution::Uniform(0.0, 1.0), &device);
+        let e = Tensor::<4>::random([1, 2, 32, 32], Distribution::Uniform(0.0, 1.0), &device);
+        let encoded = model.encode(d, e).unwrap();
+        let (rec, state) = model.start(&encoded);
+        let h0 = state.edge_hidden.clone();
+        let out = model.step(&rec, state, true);
+        assert!(out.warped_event.is_some() && out.edge_logit.is_some());
+        assert!((out.state.edge_hidden - h0).abs().max().into_scalar::<f32>() > 0.0);
+        let half = model.config.edge_hidden_dim();
+        let c_init = encoded.edges.e4.slice([0..1, half..2 * half, 0..4, 0..4]);
+        assert_eq!((rec.edge_context.clone() - c_init).abs().max().into_scalar::<f32>(), 0.0);
+    }
+
+    #[test]
+    fn cff_only_decodes_once_before_the_loop() {
+        let device = Device::flex();
+        let model = BackboneEdgeFF::new(&LearConfig::tiny().with_ifr(false), &device).unwrap();
+        assert!(model.edge_update_block.is_none() && model.enhance_corr_layer.is_none());
+        let d = Tensor::<4>::random([1, 1, 32, 32], Distribution::Uniform(0.0, 1.0), &device);
+        let e = Tensor::<4>::random([1, 2, 32, 32], Distribution::Uniform(0.0, 1.0), &device);
+        let out = model.forward(d, e, 2, true).unwrap();
+        assert_eq!((out.flow_up_all.len(), out.edge_prob_all.len()), (2, 1));
+    }
+}

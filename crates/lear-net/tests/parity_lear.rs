@@ -1,0 +1,214 @@
+//! LEAR parity against the official PyTorch `Backbone_Edge_FF` (shared/fixtures/parity/README.md):
+//! formula weights by name, and every stored intermediate (encoders, edge features, context,
+//! first lookup and enhancement, first warp, per-iteration states teacher-forced from the
+//! fixture's previous state, flows, edge logits and probabilities) within the README's
+//! recommended tolerances. Sizes and the iteration count come from the fixture, the folder from
+//! `LEAR_PARITY_FIXTURE`.
+//!
+//! The README shows LEAR's recurrence amplifying float32 differences ~10× per iteration with
+//! formula weights, so iterations are checked teacher-forced; free-running values are checked
+//! only where the README gives a (non-chaotic) free tolerance.
+
+mod common;
+
+use burn::tensor::{Device, Tensor};
+use common::{Fixture, check_formula_sums, tensors_by_official_key};
+use lear_net::{BackboneEdgeFF, EVLOC_KEYS, IterState, LearConfig, LearState, apply_formula, evloc_official_key, import_pytorch};
+
+/// README "Recommended tolerances", lear: (tensor, atol free, atol forced); `None` = no free
+/// tolerance (encoders have no forced one; "chaotic" free rows are not checked free).
+const TOLERANCES: &[(&str, Option<f32>, Option<f32>)] = &[
+    ("f_d", Some(2e-2), None),
+    ("f_ev", Some(3e-4), None),
+    ("cnet_out", Some(2e-3), None),
+    ("corr_iter1", Some(6e-2), Some(6e-2)),
+    ("corr_enhanced_iter1", Some(4e-2), None),
+    ("coords1_iter1", Some(2e-3), Some(2e-3)),
+    ("flow8_iter1", Some(2e-3), Some(2e-3)),
+    ("hidden_iter1", Some(2e-2), Some(2e-2)),
+    ("coords1_iter2", Some(2e-2), Some(9e-4)),
+    ("flow8_iter2", Some(2e-2), Some(9e-4)),
+    ("hidden_iter2", Some(1e-1), Some(8e-3)),
+    ("coords1_iter3", Some(2e-1), Some(9e-4)),
+    ("flow8_iter3", Some(2e-1), Some(9e-4)),
+    ("hidden_iter3", None, Some(8e-3)),
+    ("flow_up_iter1", Some(5e-3), Some(5e-3)),
+    ("flow_up_iter2", Some(6e-2), Some(4e-3)),
+    ("flow_up_iter3", Some(7e-1), Some(3e-3)),
+    ("flow8_final", Some(2e-1), Some(9e-4)),
+    ("edge_feat4_init", Some(9e-3), None),
+    ("edge_feat5", Some(9e-3), None),
+    ("warped_event_iter1", Some(8e-3), None),
+    ("edge_hidden_iter1", Some(2.0), Some(2.0)),
+    ("edge_hidden_iter2", Some(3.0), Some(4e-1)),
+    ("edge_hidden_iter3", Some(8.0), Some(2e-1)),
+    ("edge_logit_iter1", Some(6e-2), Some(6e-2)),
+    ("edge_logit_iter2", Some(2e-1), Some(2e-2)),
+    ("edge_logit_iter3", Some(4e-1), Some(2e-2)),
+    ("edge_prob_iter1", Some(2e-3), Some(2e-3)),
+    ("edge_prob_iter2", Some(5e-3), Some(4e-4)),
+    ("edge_prob_iter3", Some(3e-2), Some(9e-4)),
+];
+
+fn row(tensor: &str) -> Option<(Option<f32>, Option<f32>)> {
+    TOLERANCES.iter().find(|(n, _, _)| *n == tensor).map(|&(_, free, forced)| (free, forced))
+}
+
+/// Teacher-forced (and first-iteration) tolerance: the README's, or for tensors it has no row for
+/// (another fixture with more iterations) its rule of thumb for forced LEAR iterations,
+/// 1e-2 · max|x|.
+fn atol_forced(fx: &Fixture, tensor: &str) -> f32 {
+    row(tensor).and_then(|(_, forced)| forced).unwrap_or_else(|| 1e-2 * fx.max_abs(tensor))
+}
+
+/// Encoder tolerance: the README's, or its rule of thumb 1e-3 · max|x|.
+fn atol_encoder(fx: &Fixture, tensor: &str) -> f32 {
+    row(tensor).and_then(|(free, _)| free).unwrap_or_else(|| 1e-3 * fx.max_abs(tensor))
+}
+
+/// Free-running tolerance where the README gives one that is not "chaotic".
+fn atol_free(tensor: &str) -> Option<f32> {
+    row(tensor).and_then(|(free, _)| free)
+}
+
+fn formula_model(device: &Device) -> BackboneEdgeFF {
+    let model = BackboneEdgeFF::new(&LearConfig::default(), device).expect("default config");
+    // LEAR's own keys (edge_layer*, fusion*, edge_detector.*, edge_update_block.*,
+    // enhance_corr_layer) equal our paths; the shared RAFT parts remap as in EVLoc.
+    apply_formula(model, &evloc_official_key).expect("formula weights").0
+}
+
+#[test]
+fn formula_weights_match_the_key_list_sums() {
+    let model = formula_model(&Device::flex());
+    check_formula_sums(&model, &evloc_official_key, "state_dict_keys_lear.txt");
+}
+
+/// The iteration outputs the fixture stores, by name, for iteration `k`.
+fn iteration_tensors(k: usize, state: &LearState, flow8: &Tensor<4>, flow_up: &Tensor<4>, logit: &Tensor<4>) -> Vec<(String, Tensor<4>)> {
+    vec![
+        (format!("coords1_iter{k}"), state.flow.coords1.clone()),
+        (format!("flow8_iter{k}"), flow8.clone()),
+        (format!("hidden_iter{k}"), state.flow.net.clone()),
+        (format!("flow_up_iter{k}"), flow_up.clone()),
+        (format!("edge_hidden_iter{k}"), state.edge_hidden.clone()),
+        (format!("edge_logit_iter{k}"), logit.clone()),
+        (format!("edge_prob_iter{k}"), burn::tensor::activation::sigmoid(logit.clone())),
+    ]
+}
+
+#[test]
+fn lear_matches_the_official_intermediates() {
+    let device = Device::flex();
+    let fx = Fixture::load("lear.safetensors");
+    let (h, w, iters) = (fx.meta_usize("H"), fx.meta_usize("W"), fx.meta_usize("iters"));
+    let model = formula_model(&device);
+    let depth: Tensor<4> = fx.tensor("input_depth", &device);
+    let event: Tensor<4> = fx.tensor("input_event", &device);
+    assert_eq!(depth.dims(), [1, 1, h, w]);
+
+    let encoded = model.encode(depth.clone(), event.clone()).unwrap();
+    for (name, t) in [
+        ("f_d", encoded.f_d.clone()),
+        ("f_ev", encoded.f_ev.clone()),
+        ("cnet_out", encoded.cnet_out.clone()),
+        ("edge_feat4_init", encoded.edges.e4.clone()),
+        ("edge_feat5", encoded.edges.e5.clone()),
+    ] {
+        fx.check(name, t, atol_encoder(&fx, name));
+    }
+    // The initial edge list's shapes [x_edge, e1..e5], stored as a 6×4 float tensor.
+    let e = &encoded.edges;
+    let shapes: Vec<f32> = [[1, 1, h, w], e.e1.dims(), e.e2.dims(), e.e3.dims(), e.e4.dims(), e.e5.dims()]
+        .iter()
+        .flat_map(|s| s.iter().map(|&d| d as f32))
+        .collect();
+    assert_eq!(shapes.as_slice(), fx.raw("edge_list_shapes").1, "edge list shapes");
+
+    let (rec, initial) = model.start(&encoded);
+
+    // Iteration 1 (forced = free) and the free-running recurrence.
+    let mut state = initial;
+    for k in 1..=iters {
+        let out = model.step(&rec, state, true);
+        let logit = out.edge_logit.clone().expect("IFR decodes when asked");
+        if k == 1 {
+            fx.check("corr_iter1", out.corr.clone(), atol_forced(&fx, "corr_iter1"));
+            fx.check("corr_enhanced_iter1", out.corr_enhanced.clone(), atol_encoder(&fx, "corr_enhanced_iter1"));
+            let warped = out.warped_event.clone().expect("IFR warps");
+            fx.check("warped_event_iter1", warped, atol_encoder(&fx, "warped_event_iter1"));
+        }
+        for (name, t) in iteration_tensors(k, &out.state, &out.flow8, &out.flow_up, &logit) {
+            if k == 1 {
+                fx.check(&name, t, atol_forced(&fx, &name));
+            } else if let Some(atol) = atol_free(&name) {
+                fx.check(&name, t, atol);
+            }
+        }
+        if k == iters
+            && let Some(atol) = atol_free("flow8_final")
+        {
+            fx.check("flow8_final", out.flow8.clone(), atol);
+        }
+        state = out.state;
+    }
+
+    // Teacher-forced: iteration K restarts from the fixture's state after K − 1 (coords1, net,
+    // h_ED); our own F_D, F_EV, pyramid, inp, e1..e5 and c_ED.
+    for k in 2..=iters {
+        let forced = LearState {
+            flow: IterState {
+                coords1: fx.tensor(&format!("coords1_iter{}", k - 1), &device),
+                net: fx.tensor(&format!("hidden_iter{}", k - 1), &device),
+            },
+            edge_hidden: fx.tensor(&format!("edge_hidden_iter{}", k - 1), &device),
+        };
+        let out = model.step(&rec, forced, true);
+        let logit = out.edge_logit.clone().expect("IFR decodes when asked");
+        for (name, t) in iteration_tensors(k, &out.state, &out.flow8, &out.flow_up, &logit) {
+            fx.check(&name, t, atol_forced(&fx, &name));
+        }
+        if k == iters {
+            fx.check("flow8_final", out.flow8.clone(), atol_forced(&fx, "flow8_final"));
+        }
+    }
+
+    // The one-call inference API returns what the step-by-step run gives: the official
+    // test_mode triple (all flows, the last flow, all edge maps).
+    let out = model.forward(depth, event, iters, true).unwrap();
+    assert_eq!((out.flow_up_all.len(), out.edge_prob_all.len()), (iters, iters));
+    fx.check("flow_up_iter1", out.flow_up_all[0].clone(), atol_forced(&fx, "flow_up_iter1"));
+    fx.check("edge_prob_iter1", out.edge_prob_all[0].clone(), atol_forced(&fx, "edge_prob_iter1"));
+    let last = format!("flow_up_iter{iters}");
+    if let Some(atol) = atol_free(&last) {
+        fx.check(&last, out.flow_up, atol);
+    }
+}
+
+/// End-to-end import of a LEAR checkpoint written by the official code with the formula
+/// weights (there is no LEAR `.pth` in the fixture folder). Write one with the official
+/// `Backbone_Edge_FF`, load the formula values (README) into it, save
+/// `torch.save(torch.nn.DataParallel(model).state_dict(), path)`, and run
+/// `LEAR_FORMULA_PTH=path cargo test -p lear-net --test parity_lear -- --ignored`.
+#[test]
+#[ignore = "needs a LEAR formula checkpoint written by the official code: set LEAR_FORMULA_PTH"]
+fn importing_a_lear_formula_checkpoint_gives_the_formula_weights() {
+    let path = std::env::var_os("LEAR_FORMULA_PTH")
+        .map(std::path::PathBuf::from)
+        .expect("set LEAR_FORMULA_PTH to a LEAR formula-weights .pth (see this test's doc)");
+    let device = Device::flex();
+    let fresh = BackboneEdgeFF::new(&LearConfig::default(), &device).unwrap();
+    let (imported, report) = import_pytorch(fresh, &path, &EVLOC_KEYS).unwrap_or_else(|e| panic!("{e}"));
+    // Of the 275 entries, the 2 × 5 `downsample.1` aliases and the 15 other BatchNorm
+    // `num_batches_tracked` counters stay unused.
+    assert_eq!(report.ignored.len(), 10 + 15, "{:?}", report.ignored);
+    assert_eq!(report.applied, 275 - 25);
+    let a = tensors_by_official_key(&imported, &evloc_official_key);
+    let b = tensors_by_official_key(&formula_model(&device), &evloc_official_key);
+    assert_eq!(a.len(), b.len());
+    for (key, (shape, values)) in &b {
+        let (s, v) = a.get(key).unwrap_or_else(|| panic!("imported model lacks `{key}`"));
+        assert_eq!(s, shape, "`{key}` shape");
+        assert!(v == values, "`{key}`: imported values differ from the formula");
+    }
+}
