@@ -174,7 +174,10 @@ pub fn estimate_absolute_pose(
     }
     let focal = camera.focal();
     let threshold = options.ransac.max_reproj_error_px / focal;
-    let (pose, stats) = lo_msac(&normalised, threshold, &options.ransac);
+    let Some((pose, stats)) = lo_msac(&normalised, threshold, &options.ransac) else {
+        // No sample gave a model (e.g. all points collinear): PoseLib would return the identity.
+        return Err(PnpError::NoPose { num_inliers: 0, iterations: options.ransac.max_iterations });
+    };
 
     let sq_threshold = threshold * threshold;
     let inliers = inlier_mask(&pose, &normalised, sq_threshold);
@@ -248,8 +251,9 @@ fn dynamic_max_iterations(inlier_ratio: f64, options: &RansacOptions) -> usize {
 }
 
 /// The LO-MSAC loop (pnp.md §2.2) on normalised coordinates with threshold `threshold`
-/// (normalised units). Returns the best model and the counters (inlier count = RANSAC's).
-fn lo_msac(data: &Correspondences, threshold: f64, options: &RansacOptions) -> (CameraPose, RansacStats) {
+/// (normalised units). Returns the best model and the counters (inlier count = RANSAC's), or
+/// `None` if no sample produced a model at all.
+fn lo_msac(data: &Correspondences, threshold: f64, options: &RansacOptions) -> Option<(CameraPose, RansacStats)> {
     let n = data.len();
     let sq_threshold = threshold * threshold;
     let lo_loss = RobustLoss::Truncated(threshold);
@@ -265,6 +269,7 @@ fn lo_msac(data: &Correspondences, threshold: f64, options: &RansacOptions) -> (
     let mut dynamic_max = options.max_iterations;
     let mut sample = [0usize; 3];
     let mut solutions = P3pSolutions::default();
+    let mut any_model = false;
 
     let mut iterations = 0usize;
     while iterations < options.max_iterations {
@@ -280,6 +285,7 @@ fn lo_msac(data: &Correspondences, threshold: f64, options: &RansacOptions) -> (
             world[k] = Vector3::new(data.x[i], data.y[i], data.z[i]);
         }
         p3p(&bearings, &world, &mut solutions);
+        any_model |= !solutions.as_slice().is_empty();
 
         let mut pick: Option<CameraPose> = None;
         for model in solutions.as_slice() {
@@ -309,6 +315,9 @@ fn lo_msac(data: &Correspondences, threshold: f64, options: &RansacOptions) -> (
     // `iterations` counts the samples drawn, which is PoseLib's loop variable at exit (its break
     // test sits at the top of iteration `k`, before sample `k` is drawn).
 
+    if !any_model {
+        return None;
+    }
     let mut refined = best;
     refine_pose(&mut refined, data, &lo_loss, &lo_options);
     refinements += 1;
@@ -325,5 +334,202 @@ fn lo_msac(data: &Correspondences, threshold: f64, options: &RansacOptions) -> (
         inlier_ratio: best_inliers as f64 / n as f64,
         model_score: best_score,
     };
-    (best, stats)
+    Some((best, stats))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Translation3, UnitQuaternion};
+    use proptest::prelude::*;
+
+    fn uniform(rng: &mut SplitMix64, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    const CAMERA: Camera = Camera::SimplePinhole { f: 350.0, cx: 256.0, cy: 144.0 };
+
+    /// A scene like the anchor's: pixels uniform over 512×288, depths 1–30 m, `outliers`
+    /// fraction of random pixels, 1 px noise.
+    fn scene(seed: u64, n: usize, outliers: f64) -> (Isometry3<f64>, Vec<Point2<f64>>, Vec<Point3<f64>>) {
+        let mut rng = SplitMix64::new(seed);
+        let cam_from_world = Isometry3::from_parts(
+            Translation3::new(uniform(&mut rng, -3.0, 3.0), uniform(&mut rng, -3.0, 3.0), uniform(&mut rng, -3.0, 3.0)),
+            UnitQuaternion::from_euler_angles(uniform(&mut rng, -3.0, 3.0), uniform(&mut rng, -1.5, 1.5), uniform(&mut rng, -3.0, 3.0)),
+        );
+        let (mut p2, mut p3) = (Vec::new(), Vec::new());
+        for i in 0..n {
+            let px = Point2::new(uniform(&mut rng, 0.0, 512.0), uniform(&mut rng, 0.0, 288.0));
+            let depth = uniform(&mut rng, 1.0, 30.0);
+            let xn = CAMERA.unproject(&px);
+            let p_cam = Point3::new(xn.x * depth, xn.y * depth, depth);
+            p3.push(cam_from_world.inverse() * p_cam);
+            let observed = if (i as f64) < outliers * n as f64 {
+                Point2::new(uniform(&mut rng, 0.0, 512.0), uniform(&mut rng, 0.0, 288.0))
+            } else {
+                Point2::new(px.x + uniform(&mut rng, -1.0, 1.0), px.y + uniform(&mut rng, -1.0, 1.0))
+            };
+            p2.push(observed);
+        }
+        (cam_from_world, p2, p3)
+    }
+
+    #[test]
+    fn recovers_pose_with_outliers() {
+        for (seed, outliers) in [(1, 0.2), (2, 0.5), (3, 0.8)] {
+            let (truth, p2, p3) = scene(seed, 400, outliers);
+            let r = estimate_absolute_pose(&p2, &p3, &CAMERA, &PnpOptions::default()).expect("pose");
+            let rot = (r.cam_from_world.rotation.inverse() * truth.rotation).angle().to_degrees();
+            let centre = (r.cam_from_world.inverse().translation.vector - truth.inverse().translation.vector).norm();
+            assert!(rot < 0.5 && centre < 0.05, "seed {seed}: {rot}°, {centre} m");
+            let expected_inliers = (400.0 * (1.0 - outliers)) as usize;
+            assert!(r.stats.num_inliers >= expected_inliers, "{} inliers", r.stats.num_inliers);
+            assert!(r.stats.num_inliers <= expected_inliers + 10);
+            // PoseLib's stopping rule: max(1001, k_max + 1) samples.
+            let w = r.stats.num_inliers as f64 / 400.0;
+            let k_max = (1e-4f64.ln() / (1.0 - w.powi(3)).ln() * 3.0).ceil() as usize;
+            assert_eq!(r.stats.iterations, 1001.max(k_max + 1));
+            assert!(r.stats.refinements >= 2);
+        }
+    }
+
+    #[test]
+    fn deterministic_for_a_seed() {
+        let (_, p2, p3) = scene(5, 300, 0.6);
+        let options = PnpOptions::default();
+        let a = estimate_absolute_pose(&p2, &p3, &CAMERA, &options).expect("pose");
+        let b = estimate_absolute_pose(&p2, &p3, &CAMERA, &options).expect("pose");
+        assert_eq!(a, b);
+        let mut other = options;
+        other.ransac.seed = 12345;
+        let c = estimate_absolute_pose(&p2, &p3, &CAMERA, &other).expect("pose");
+        // Another seed draws other samples but finds the same inliers here.
+        assert_eq!(c.inliers, a.inliers);
+    }
+
+    #[test]
+    fn too_few_and_mismatched() {
+        let (_, p2, p3) = scene(6, 10, 0.0);
+        assert_eq!(
+            estimate_absolute_pose(&p2[..3], &p3[..3], &CAMERA, &PnpOptions::default()),
+            Err(PnpError::TooFewMatches { got: 3 })
+        );
+        assert_eq!(
+            estimate_absolute_pose(&p2[..5], &p3[..4], &CAMERA, &PnpOptions::default()),
+            Err(PnpError::LengthMismatch { points2d: 5, points3d: 4 })
+        );
+        assert_eq!(estimate_absolute_pose(&[], &[], &CAMERA, &PnpOptions::default()), Err(PnpError::TooFewMatches { got: 0 }));
+    }
+
+    #[test]
+    fn non_finite_coordinates_are_errors() {
+        let (_, mut p2, mut p3) = scene(7, 20, 0.0);
+        p2[4].y = f64::NAN;
+        assert_eq!(
+            estimate_absolute_pose(&p2, &p3, &CAMERA, &PnpOptions::default()),
+            Err(PnpError::NonFinite { field: "points2d", index: 4 })
+        );
+        p2[4].y = 1.0;
+        p3[7].z = f64::NEG_INFINITY;
+        assert_eq!(
+            estimate_absolute_pose(&p2, &p3, &CAMERA, &PnpOptions::default()),
+            Err(PnpError::NonFinite { field: "points3d", index: 7 })
+        );
+        let bad_camera = Camera::Pinhole { fx: f64::INFINITY, fy: 1.0, cx: 0.0, cy: 0.0 };
+        assert!(matches!(estimate_absolute_pose(&p2, &p3[..20], &bad_camera, &PnpOptions::default()), Err(PnpError::InvalidCamera { .. })));
+    }
+
+    #[test]
+    fn all_points_behind_the_camera_never_fit() {
+        // The 2D points are the projections of points with negative depth, i.e. the image of the
+        // point-mirrored set. No proper pose puts all of them in front, so the solver must not
+        // panic and must not report the mirrored fit; a partial spurious fit of a few points
+        // within 12 px does exist (the 3 of a sample plus chance), so the result is either
+        // "no pose" or a pose with a minority of inliers, each in front of the camera.
+        let mut rng = SplitMix64::new(8);
+        let (mut p2, mut p3) = (Vec::new(), Vec::new());
+        for _ in 0..50 {
+            let z = -uniform(&mut rng, 1.0, 30.0);
+            let p_cam = Point3::new(uniform(&mut rng, -0.7, 0.7) * z, uniform(&mut rng, -0.4, 0.4) * z, z);
+            p2.push(CAMERA.project_normalised(&nalgebra::Vector2::new(p_cam.x / p_cam.z, p_cam.y / p_cam.z)));
+            p3.push(p_cam);
+        }
+        match estimate_absolute_pose(&p2, &p3, &CAMERA, &PnpOptions::default()) {
+            Err(PnpError::NoPose { .. }) => {}
+            Ok(r) => {
+                assert!(r.stats.num_inliers < 25, "{} of 50 points fit", r.stats.num_inliers);
+                let pose = CameraPose::from_isometry(&r.cam_from_world);
+                for (i, _) in r.inliers.iter().enumerate().filter(|(_, b)| **b) {
+                    assert!(pose.transform(&p3[i].coords).z > 0.0);
+                }
+            }
+            Err(e) => panic!("unexpected error {e}"),
+        }
+        // The identity pose (the one that generated the data) puts every point behind: the
+        // score counts none as inliers.
+        let mut data = Correspondences::with_capacity(50, 1.0, 1.0);
+        for (px, pw) in p2.iter().zip(&p3) {
+            let xn = CAMERA.unproject(px);
+            data.push([xn.x, xn.y], [pw.x, pw.y, pw.z]);
+        }
+        let t = 12.0 / 350.0;
+        let (score, inliers) = msac_score(&CameraPose::identity(), &data, t * t);
+        assert_eq!(inliers, 0);
+        assert!((score - 50.0 * t * t).abs() < 1e-12);
+    }
+
+    #[test]
+    fn collinear_points_give_no_pose() {
+        // Points on a line in front of the camera, expressed in a world frame that is not the
+        // camera's (the identity start must not fit by accident).
+        let cam_from_world = Isometry3::from_parts(Translation3::new(0.5, -1.0, 2.0), UnitQuaternion::from_euler_angles(0.3, 0.2, -0.4));
+        let p_cam: Vec<Point3<f64>> = (0..30).map(|i| Point3::new(i as f64 * 0.1 - 1.5, 0.05 * i as f64, 5.0 + 0.1 * i as f64)).collect();
+        let p2: Vec<Point2<f64>> = p_cam.iter().map(|p| CAMERA.project_normalised(&nalgebra::Vector2::new(p.x / p.z, p.y / p.z))).collect();
+        let p3: Vec<Point3<f64>> = p_cam.iter().map(|p| cam_from_world.inverse() * p).collect();
+        let r = estimate_absolute_pose(&p2, &p3, &CAMERA, &PnpOptions::default());
+        assert!(matches!(r, Err(PnpError::NoPose { num_inliers: 0, .. })), "{r:?}");
+    }
+
+    #[test]
+    fn dynamic_trials() {
+        let o = RansacOptions::default();
+        assert_eq!(dynamic_max_iterations(0.2, &o), 3441); // pnp.md §2.7 example
+        assert_eq!(dynamic_max_iterations(1.0, &o), 1000);
+        assert_eq!(dynamic_max_iterations(0.0, &o), 100_000);
+    }
+
+    fn garbage_f64() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            4 => -1e3f64..1e3,
+            1 => Just(f64::NAN),
+            1 => Just(f64::INFINITY),
+            1 => Just(0.0),
+            1 => any::<f64>(),
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+        /// Random garbage never panics: an error, or a finite pose with a consistent inlier mask.
+        #[test]
+        fn garbage_never_panics(
+            p2 in proptest::collection::vec((garbage_f64(), garbage_f64()), 0..24),
+            p3 in proptest::collection::vec((garbage_f64(), garbage_f64(), garbage_f64()), 0..24),
+            f in garbage_f64(),
+        ) {
+            let p2: Vec<Point2<f64>> = p2.into_iter().map(|(u, v)| Point2::new(u, v)).collect();
+            let p3: Vec<Point3<f64>> = p3.into_iter().map(|(x, y, z)| Point3::new(x, y, z)).collect();
+            let camera = Camera::SimplePinhole { f, cx: 10.0, cy: 10.0 };
+            let mut options = PnpOptions::default();
+            options.ransac.max_iterations = 3000; // keeps the hopeless cases short
+            if let Ok(r) = estimate_absolute_pose(&p2, &p3, &camera, &options) {
+                prop_assert_eq!(r.inliers.len(), p2.len());
+                prop_assert!(r.stats.num_inliers >= 4);
+                prop_assert!(r.cam_from_world.translation.vector.iter().all(|v| v.is_finite()));
+            }
+            // Same garbage, clean-length arrays: exercise RANSAC itself.
+            let n = p2.len().min(p3.len());
+            let _ = estimate_absolute_pose(&p2[..n], &p3[..n], &Camera::SimplePinhole { f: 300.0, cx: 0.0, cy: 0.0 }, &options);
+        }
+    }
 }
