@@ -229,3 +229,146 @@ fn validate(input: &FlowPoseInput) -> Result<(), FlowPoseError> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const H: usize = 6;
+    const W: usize = 8;
+
+    fn input<'a>(flow: &'a [f32], depth: &'a [f32]) -> FlowPoseInput<'a> {
+        FlowPoseInput {
+            flow,
+            depth,
+            height: H,
+            width: W,
+            calib: [100.0, 120.0, 10.0, 8.0],
+            crop_row: 2.0,
+            crop_col: 3.0,
+            max_depth: 10.0,
+        }
+    }
+
+    fn set(flow: &mut [f32], r: usize, c: usize, du: f32, dv: f32) {
+        flow[r * W + c] = du;
+        flow[H * W + r * W + c] = dv;
+    }
+
+    #[test]
+    fn warp_quirks() {
+        let mut flow = vec![0.0f32; 2 * H * W];
+        let mut depth = vec![0.5f32; H * W];
+        // (0,0) → (1,2), depth 0.5: first arrival wins.
+        set(&mut flow, 0, 0, 2.0, 1.0);
+        // (0,1) → (1,2) with depth 0.7: loses the z-test (0.5 < 0.7).
+        set(&mut flow, 0, 1, 1.0, 1.0);
+        // (1,1) → (1,2) with depth 0.2: closer, wins too; the earlier winner is NOT cleared.
+        set(&mut flow, 1, 1, 1.0, 0.0);
+        depth[W + 1] = 0.2;
+        depth[1] = 0.7;
+        // (2,0) has depth 0 and flow → (3,1): it wins the z-test and blocks (3,3) below.
+        set(&mut flow, 2, 0, 1.0, 1.0);
+        depth[2 * W] = 0.0;
+        set(&mut flow, 3, 3, -2.0, 0.0); // → (3,1), depth 0.5 > 0: blocked by the empty source
+        // Truncation toward zero: 0.9 and −0.99 become 0 → skipped.
+        set(&mut flow, 4, 4, 0.9, -0.99);
+        // −1.5 truncates to −1: (4,5) → (3,4).
+        set(&mut flow, 4, 5, -1.5, -1.2);
+        // Target outside the crop: skipped.
+        set(&mut flow, 5, 7, 1.0, 0.0);
+        // Target (0,0) is recorded but indistinguishable from "none": dropped.
+        set(&mut flow, 1, 0, 0.0, -1.0);
+        let pairs = warp_matches(&input(&flow, &depth)).expect("valid input");
+        assert_eq!(pairs, vec![((0, 0), (1, 2)), ((1, 1), (1, 2)), ((4, 5), (3, 4))]);
+    }
+
+    #[test]
+    fn deprojection_uses_the_crop_adjusted_principal_point() {
+        let mut flow = vec![0.0f32; 2 * H * W];
+        let depth = vec![0.25f32; H * W];
+        set(&mut flow, 3, 5, 1.0, 0.0);
+        let m = flow_matches(&input(&flow, &depth)).expect("valid input");
+        assert_eq!(m.len(), 1);
+        // Z = 0.25·10; cx′ = 10 − 3 = 7, cy′ = 8 − 2 = 6; X = (5 − 7)·Z/100, Y = (3 − 6)·Z/120.
+        let z = 2.5;
+        assert_eq!(m[0].p_init, Point3::new(-2.0 * z / 100.0, -3.0 * z / 120.0, z));
+        assert_eq!((m[0].source, m[0].target), ((3, 5), (3, 6)));
+    }
+
+    #[test]
+    fn too_few_matches_and_bad_input() {
+        let mut flow = vec![0.0f32; 2 * H * W];
+        let depth = vec![0.5f32; H * W];
+        set(&mut flow, 1, 1, 1.0, 1.0);
+        set(&mut flow, 2, 2, 1.0, 1.0);
+        set(&mut flow, 3, 3, 1.0, 1.0);
+        let out = flow_to_pose(&input(&flow, &depth), &PnpOptions::default()).expect("valid input");
+        assert_eq!(out, FlowPoseOutcome::TooFewMatches { matches: 3 });
+        flow[7] = f32::NAN;
+        let e = flow_to_pose(&input(&flow, &depth), &PnpOptions::default()).expect_err("NaN flow");
+        assert!(e.to_string().contains("flow"), "{e}");
+        let short = vec![0.0f32; 5];
+        let e = warp_matches(&input(&flow, &short)).expect_err("shape");
+        assert!(e.to_string().contains("depth"), "{e}");
+        flow[7] = 0.0;
+        let mut bad = input(&flow, &depth);
+        bad.max_depth = 0.0;
+        assert!(warp_matches(&bad).expect_err("max_depth").to_string().contains("max_depth"));
+    }
+
+    /// A synthetic frame: depth of a slanted scene seen from the initial camera, the flow of the
+    /// perturbation `H_s`, then Flow2Pose must recover `H_s` (integer truncation costs < 1 px).
+    #[test]
+    fn recovers_the_perturbation() {
+        let (h, w) = (96usize, 160usize);
+        let calib = [150.0, 150.0, 90.0, 56.0];
+        let (crop_row, crop_col) = (4.0, 8.0);
+        let (fx, fy, cx, cy) = (calib[0], calib[1], calib[2] - crop_col, calib[3] - crop_row);
+        let max_depth = 20.0;
+        let gt_from_init = Isometry3::from_parts(
+            Translation3::new(0.12, -0.08, 0.05),
+            UnitQuaternion::from_euler_angles(0.03, -0.04, 0.02),
+        );
+        let mut depth = vec![0.0f32; h * w];
+        let mut flow = vec![0.0f32; 2 * h * w];
+        for r in 0..h {
+            for c in 0..w {
+                if (r * 7 + c * 3) % 5 != 0 {
+                    continue; // sparse depth
+                }
+                let z = 4.0 + 3.0 * (c as f64 / w as f64) + 2.0 * ((r as f64) * 0.1).sin();
+                let p_init = Point3::new((c as f64 - cx) * z / fx, (r as f64 - cy) * z / fy, z);
+                let p_gt = gt_from_init * p_init;
+                let (u, v) = (fx * p_gt.x / p_gt.z + cx, fy * p_gt.y / p_gt.z + cy);
+                depth[r * w + c] = (z / max_depth) as f32;
+                flow[r * w + c] = (u - c as f64) as f32;
+                flow[h * w + r * w + c] = (v - r as f64) as f32;
+            }
+        }
+        let input = FlowPoseInput { flow: &flow, depth: &depth, height: h, width: w, calib, crop_row, crop_col, max_depth };
+        let FlowPoseOutcome::Pose(pose) = flow_to_pose(&input, &PnpOptions::default()).expect("valid input") else {
+            panic!("no pose");
+        };
+        let rot_err = (pose.est_from_init.rotation.inverse() * gt_from_init.rotation).angle().to_degrees();
+        let t_err = (pose.est_from_init.translation.vector - gt_from_init.translation.vector).norm();
+        // Truncation toward zero biases every flow by up to 1 px towards 0, a systematic error
+        // of up to atan(1/150) ≈ 0.38° here; the tolerance allows for it.
+        assert!(rot_err < 0.5 && t_err < 0.03, "{rot_err}°, {t_err} m from {} matches", pose.num_matches);
+        assert_eq!(pose.inlier_pixels.len(), pose.pnp.stats.num_inliers);
+
+        // Legacy output (R̂ᵀ, −t̂) and the correct compositions.
+        let (q_legacy, t_legacy) = pose.legacy_prediction();
+        assert!((q_legacy.to_rotation_matrix().matrix() - pose.est_from_init.rotation.to_rotation_matrix().matrix().transpose()).norm() < 1e-12);
+        assert_eq!(t_legacy, -pose.est_from_init.translation.vector);
+        let world_from_init = Isometry3::from_parts(Translation3::new(1.0, 2.0, 3.0), UnitQuaternion::from_euler_angles(0.5, 0.1, -0.3));
+        let world_from_est = pose.world_from_est(&world_from_init);
+        let est_from_world = pose.est_from_world(&world_from_init.inverse());
+        assert!((world_from_est.inverse().to_homogeneous() - est_from_world.to_homogeneous()).norm() < 1e-12);
+        // A point of the initial frame maps through P into the estimated frame.
+        let p = Point3::new(0.3, -0.2, 5.0);
+        let via_world = est_from_world * (world_from_init * p);
+        assert!((via_world - pose.est_from_init * p).norm() < 1e-12);
+        assert_eq!(isometry_from_legacy(LEAR_FAILURE_PREDICTION.0, LEAR_FAILURE_PREDICTION.1).translation.vector, Vector3::new(1.0, 1.0, 1.0));
+    }
+}
