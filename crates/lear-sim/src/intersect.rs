@@ -1,6 +1,6 @@
 //! Ray–primitive intersection over a validated [`Scene`] (data-formats.md §5.4).
 //!
-//! [`World`] precomputes each primitive's frame, inverse rotation and bounding sphere once;
+//! [`World`] precomputes each primitive's frame, inverse rotation and hull corners once;
 //! the renderer and the LiDAR simulator then cast rays against it. All in the world frame `W`.
 
 use nalgebra::{Point3, Rotation3, Unit, Vector3};
@@ -39,8 +39,10 @@ pub struct Body {
     shape: Shape,
     /// The albedo pattern.
     pub texture: Texture,
-    /// Bounding sphere (centre, radius), world frame; `None` for infinite planes.
-    pub bound: Option<(Point3<f64>, f64)>,
+    /// Corners of a convex hull of the body, world frame: 4 (rectangles) or 8 (boxes, and the
+    /// oriented bounding box of cylinders), indexed so that corners whose indices differ in one
+    /// bit share an edge. `None` for infinite planes.
+    pub hull: Option<Vec<Point3<f64>>>,
 }
 
 /// A scene compiled for ray casting.
@@ -62,6 +64,13 @@ fn basis(n: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
     (ea, eb)
 }
 
+/// The 2^k corners `centre ± axes[0] ± axes[1] …`; bit i of the index selects the sign of axis i.
+fn corners(centre: &Point3<f64>, axes: &[Vector3<f64>]) -> Vec<Point3<f64>> {
+    (0..1usize << axes.len())
+        .map(|i| axes.iter().enumerate().fold(*centre, |p, (k, a)| if i >> k & 1 == 1 { p + a } else { p - a }))
+        .collect()
+}
+
 impl World {
     /// Compiles a validated scene (call [`Scene::validate`] first; unvalidated zero vectors
     /// would give NaN frames).
@@ -70,7 +79,7 @@ impl World {
             .primitives
             .iter()
             .map(|p| {
-                let (shape, bound) = match p {
+                let (shape, hull) = match p {
                     Primitive::Plane { point, normal, .. } => {
                         let n = Vector3::from(*normal).normalize();
                         let (ea, eb) = basis(&n);
@@ -83,7 +92,8 @@ impl World {
                         let n = ea.cross(&eb);
                         let half = [0.5 * size[0], 0.5 * size[1]];
                         let c = Point3::from(*center);
-                        (Shape::Rect { center: c, n, ea, eb, half }, Some((c, half[0].hypot(half[1]))))
+                        let hull = corners(&c, &[ea * half[0], eb * half[1]]);
+                        (Shape::Rect { center: c, n, ea, eb, half }, Some(hull))
                     }
                     Primitive::Box { center, size, rotation_deg, .. } => {
                         let [rx, ry, rz] = rotation_deg.map(f64::to_radians);
@@ -92,7 +102,9 @@ impl World {
                             * Rotation3::from_axis_angle(&Vector3::x_axis(), rx);
                         let half = Vector3::from(*size) * 0.5;
                         let c = Point3::from(*center);
-                        (Shape::Cuboid { center: c, local_from_world: world_from_local.inverse(), half }, Some((c, half.norm())))
+                        let m = world_from_local.matrix();
+                        let hull = corners(&c, &[m.column(0) * half.x, m.column(1) * half.y, m.column(2) * half.z]);
+                        (Shape::Cuboid { center: c, local_from_world: world_from_local.inverse(), half }, Some(hull))
                     }
                     Primitive::Cylinder { base, axis, radius, height, .. } => {
                         let axis = Unit::new_normalize(Vector3::from(*axis));
@@ -100,11 +112,13 @@ impl World {
                             .unwrap_or_else(|| Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI));
                         let b = Point3::from(*base);
                         let centre = b + axis.into_inner() * (0.5 * height);
+                        let m = world_from_local.matrix();
+                        let hull = corners(&centre, &[m.column(0) * *radius, m.column(1) * *radius, m.column(2) * (0.5 * height)]);
                         let shape = Shape::Cylinder { base: b, local_from_world: world_from_local.inverse(), radius: *radius, height: *height };
-                        (shape, Some((centre, radius.hypot(0.5 * height))))
+                        (shape, Some(hull))
                     }
                 };
-                Body { shape, texture: p.texture().clone(), bound }
+                Body { shape, texture: p.texture().clone(), hull }
             })
             .collect();
         World {

@@ -11,25 +11,31 @@
 //! - [`render`]: rayon-parallel ray casting of intensity and depth (§5.4).
 //! - [`esim`]: the ESIM-style event simulator on log intensity (§5.1–§5.3).
 //! - [`lidar`]: the spinning LiDAR and the voxel-downsampled global map in L0 (§5.5).
+//! - [`sequence`]: one whole sequence: adaptive frame sampling, events, LiDAR map, GT poses (§5.6).
+//! - [`m3ed_writer`]: the `<seq>_data.h5`, `<seq>_pose_gt.h5`, `<seq>_global.pcd` files (§1).
 //! - [`presets`]: the `indoor`, `corridor`, `outdoor` and `forest` scenes, varied by seed.
 #![warn(missing_docs)]
 
 pub mod esim;
 pub mod intersect;
 pub mod lidar;
+pub mod m3ed_writer;
 pub mod presets;
 pub mod render;
 pub mod rig;
 pub mod scene;
+pub mod sequence;
 pub mod texture;
 pub mod trajectory;
 
 pub use esim::{Esim, EsimConfig, SimEvent, log_frame};
 pub use intersect::{Hit, World};
+pub use m3ed_writer::{M3edPaths, M3edWriter, WriteError};
 pub use lidar::{LidarConfig, LidarPoint, VoxelMap};
 pub use presets::{PRESETS, preset};
 pub use render::{Frame, RenderOptions, Renderer};
 pub use rig::Rig;
+pub use sequence::{EventSink, Preview, SamplingConfig, Sequence, SimConfig, SimError, simulate};
 pub use scene::{Light, Primitive, Region, Scene, SceneError};
 pub use texture::Texture;
 pub use trajectory::{Profile, Trajectory, gt_times_us};

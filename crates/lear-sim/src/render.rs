@@ -5,7 +5,7 @@
 //! pixel's footprint, and pixels whose neighbourhood contains another face (silhouettes, box
 //! edges) are re-rendered with N×N rays, so moving edges change intensity smoothly and the event
 //! simulator sees no aliasing. Work is split into rows with rayon; each 16×16 tile casts only
-//! against the bodies whose bounding sphere projects onto it.
+//! against the bodies whose hull projects onto it.
 
 use lear_geom::PinholeCamera;
 use nalgebra::{Isometry3, Point3, Vector3};
@@ -82,7 +82,8 @@ impl Renderer {
         let tiles = self.tile_candidates(world, world_from_cam);
         let tiles_x = w.div_ceil(TILE);
         let origin = Point3::from(world_from_cam.translation.vector);
-        let rotation = world_from_cam.rotation;
+        // A matrix rotates the per-pixel rays faster than the quaternion.
+        let rotation = world_from_cam.rotation.to_rotation_matrix();
         let mut intensity = vec![0f32; w * h];
         let mut depth = vec![f32::INFINITY; w * h];
         let mut faces = vec![MISS; w * h];
@@ -145,36 +146,19 @@ impl Renderer {
         Frame { width: w, height: h, intensity, depth }
     }
 
-    /// For every tile, the bodies that may be hit by a ray through it: infinite planes, bodies
-    /// whose bounding sphere straddles the camera plane, and bodies whose sphere's projected
-    /// bounding box (conservative) overlaps the tile by a pixel's margin.
+    /// For every tile, the bodies that may be hit by a ray through it: infinite planes, and bodies
+    /// whose hull, clipped to the near plane, projects onto the tile (with a pixel's margin).
     fn tile_candidates(&self, world: &World, world_from_cam: &Isometry3<f64>) -> Vec<Vec<u32>> {
         let cam = &self.camera;
         let (tiles_x, tiles_y) = (cam.width.div_ceil(TILE), cam.height.div_ceil(TILE));
         let mut tiles = vec![Vec::new(); tiles_x * tiles_y];
         let cam_from_world = world_from_cam.inverse();
+        let full = [0.0, cam.width as f64, 0.0, cam.height as f64];
         for (id, body) in world.bodies.iter().enumerate() {
             let id = id as u32;
-            let rect = match body.bound {
-                None => Some([0.0, cam.width as f64, 0.0, cam.height as f64]),
-                Some((centre, radius)) => {
-                    let c = cam_from_world * centre;
-                    if c.z + radius < NEAR_M {
-                        None
-                    } else if c.z - radius < NEAR_M {
-                        Some([0.0, cam.width as f64, 0.0, cam.height as f64])
-                    } else {
-                        let (z0, z1) = (c.z - radius, c.z + radius);
-                        let lo = |x: f64| (x / z0).min(x / z1);
-                        let hi = |x: f64| (x / z0).max(x / z1);
-                        Some([
-                            cam.cx + cam.fx * lo(c.x - radius),
-                            cam.cx + cam.fx * hi(c.x + radius),
-                            cam.cy + cam.fy * lo(c.y - radius),
-                            cam.cy + cam.fy * hi(c.y + radius),
-                        ])
-                    }
-                }
+            let rect = match &body.hull {
+                None => Some(full),
+                Some(hull) => screen_bounds(cam, &hull.iter().map(|p| cam_from_world * p).collect::<Vec<_>>()),
             };
             let Some([u0, u1, v0, v1]) = rect else { continue };
             let tile_range = |a: f64, b: f64, n: usize| {
@@ -190,6 +174,40 @@ impl Renderer {
         }
         tiles
     }
+}
+
+/// Bounding box `[u0, u1, v0, v1]` (pixels) of the projection of a convex hull given by its
+/// corners in the camera frame (see [`crate::intersect::Body::hull`]), after clipping it to
+/// z ≥ `NEAR_M`: the front corners plus the points where edges cross the near plane. `None` if
+/// the hull is entirely behind the camera.
+fn screen_bounds(cam: &PinholeCamera, corners: &[Point3<f64>]) -> Option<[f64; 4]> {
+    let mut b = [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY];
+    let mut add = |p: &Point3<f64>| {
+        let (u, v) = (cam.cx + cam.fx * p.x / p.z, cam.cy + cam.fy * p.y / p.z);
+        b = [b[0].min(u), b[1].max(u), b[2].min(v), b[3].max(v)];
+    };
+    let mut any = false;
+    for (i, p) in corners.iter().enumerate() {
+        if p.z >= NEAR_M {
+            add(p);
+            any = true;
+        }
+        // Edges join corners whose indices differ in one bit; visit each once (j > i).
+        let mut bit = 1;
+        while bit < corners.len() {
+            let j = i ^ bit;
+            if j > i {
+                let q = &corners[j];
+                if (p.z - NEAR_M) * (q.z - NEAR_M) < 0.0 {
+                    let f = (NEAR_M - p.z) / (q.z - p.z);
+                    add(&(p + (q - p) * f));
+                }
+            }
+            bit <<= 1;
+        }
+    }
+    // An edge can only cross the near plane if one of its corners is in front.
+    any.then_some(b)
 }
 
 /// Unit camera-frame direction through the continuous pixel position (u, v).

@@ -1,0 +1,334 @@
+//! One complete synthetic sequence: trajectory → frames → events, LiDAR sweeps → map, GT poses
+//! (data-formats.md §5.3–§5.6).
+//!
+//! Frames are rendered with ESIM-style adaptive sampling: after each frame the next step is
+//! `Δt = λ·C / r`, where `r` is a high quantile of |ΔL|/Δt over the pixels, clamped to
+//! [1/`max_rate_hz`, 1/`min_rate_hz`]. Between two frames ESIM interpolates the crossing times
+//! linearly. Events are handed to an [`EventSink`] frame by frame (sorted by t, then y, x), so a
+//! long sequence never sits in memory. Frames: `W` world, `L` LiDAR = body, `C` camera, `L0` /
+//! `C0` the LiDAR and camera at the first ground-truth time, which is the map frame (M3ED).
+
+use nalgebra::Isometry3;
+use rand::SeedableRng;
+use rand_pcg::Pcg64Mcg;
+use serde::{Deserialize, Serialize};
+
+use crate::esim::{Esim, EsimConfig, SimEvent, log_frame};
+use crate::intersect::World;
+use crate::lidar::{LidarConfig, LidarPoint, VoxelMap, sweep, to_frame};
+use crate::render::{Frame, RenderOptions, Renderer};
+use crate::rig::Rig;
+use crate::scene::Scene;
+use crate::trajectory::{Trajectory, gt_times_us};
+
+/// Frame-sampling parameters of the adaptive renderer loop.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SamplingConfig {
+    /// Lowest frame rate, Hz (ESIM: 30).
+    pub min_rate_hz: f64,
+    /// Highest frame rate, Hz: bounds the cost; above it crossing times are interpolated.
+    pub max_rate_hz: f64,
+    /// λ: the target log-intensity change per frame as a fraction of the contrast threshold.
+    pub lambda: f64,
+    /// Quantile of |ΔL| over the pixels used as "the" change (1.0 = ESIM's maximum).
+    pub quantile: f64,
+}
+
+impl Default for SamplingConfig {
+    fn default() -> Self {
+        SamplingConfig { min_rate_hz: 30.0, max_rate_hz: 200.0, lambda: 0.5, quantile: 0.99 }
+    }
+}
+
+/// Everything that defines a sequence besides the scene (written as `resolved.toml` by the CLI).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimConfig {
+    /// Seed of the trajectory, the thresholds, the noise and the LiDAR.
+    pub seed: u64,
+    /// Length, s.
+    pub seconds: f64,
+    /// Event-camera width, pixels.
+    pub width: usize,
+    /// Event-camera height, pixels.
+    pub height: usize,
+    /// Minimum distance of trajectory control points from any body, m.
+    pub clearance_m: f64,
+    /// Rays per pixel side at face boundaries.
+    pub edge_supersample: usize,
+    /// Intensity of the sky (rays that hit nothing), [0, 1].
+    pub background: f64,
+    /// Frame sampling.
+    pub sampling: SamplingConfig,
+    /// Event simulator.
+    pub esim: EsimConfig,
+    /// LiDAR.
+    pub lidar: LidarConfig,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig {
+            seed: 0,
+            seconds: 20.0,
+            width: 1280,
+            height: 720,
+            clearance_m: 0.5,
+            edge_supersample: 2,
+            background: 0.7,
+            sampling: SamplingConfig::default(),
+            esim: EsimConfig::default(),
+            lidar: LidarConfig::default(),
+        }
+    }
+}
+
+/// Errors while simulating.
+#[derive(Debug, thiserror::Error)]
+#[allow(missing_docs)]
+pub enum SimError {
+    #[error("simulation setting `{field}`: {reason}")]
+    Config { field: &'static str, reason: String },
+    #[error("scene is invalid")]
+    Scene(#[from] crate::scene::SceneError),
+    #[error("writing the events failed")]
+    Sink(#[source] Box<dyn std::error::Error + Send + Sync>),
+}
+
+/// Receives the events of each frame interval, in order.
+pub trait EventSink {
+    /// Takes one sorted batch; batches come in time order.
+    fn push(&mut self, events: &[SimEvent]) -> Result<(), Box<dyn std::error::Error + Send + Sync>>;
+}
+
+/// A picture for people: a frame, the events of the 100 ms before it, counted per pixel.
+#[derive(Clone, Debug)]
+pub struct Preview {
+    /// Time of the frame, µs.
+    pub t_us: i64,
+    /// The rendered frame.
+    pub frame: Frame,
+    /// ON events per pixel in [t − 100 ms, t).
+    pub on_counts: Vec<u16>,
+    /// OFF events per pixel in [t − 100 ms, t).
+    pub off_counts: Vec<u16>,
+}
+
+/// The labels of a simulated sequence (the events went to the sink).
+#[derive(Clone, Debug)]
+pub struct Sequence {
+    /// The sensor rig.
+    pub rig: Rig,
+    /// The platform trajectory (`world_from_lidar`).
+    pub trajectory: Trajectory,
+    /// Ground-truth times, µs (10 Hz).
+    pub ts_us: Vec<i64>,
+    /// Index of the first event with t ≥ ts[n] (M3ED `ts_map_prophesee_left`).
+    pub ts_event_index: Vec<u64>,
+    /// `Ln_T_L0` per ground-truth time.
+    pub lidar_from_map: Vec<Isometry3<f64>>,
+    /// `Cn_T_C0` per ground-truth time.
+    pub cam_from_cam0: Vec<Isometry3<f64>>,
+    /// The voxel-downsampled global map, frame L0.
+    pub map: Vec<LidarPoint>,
+    /// Number of events handed to the sink.
+    pub event_count: u64,
+    /// Number of rendered frames.
+    pub frame_count: u64,
+    /// The preview at the middle ground-truth time.
+    pub preview: Option<Preview>,
+}
+
+impl SimConfig {
+    /// Checks the settings; errors name the field.
+    pub fn validate(&self) -> Result<(), SimError> {
+        let bad = |field, reason: String| Err(SimError::Config { field, reason });
+        if !(self.seconds.is_finite() && self.seconds > 0.0) {
+            return bad("seconds", format!("{} s is not a positive duration", self.seconds));
+        }
+        if self.width < 8 || self.height < 8 || self.width > u16::MAX as usize || self.height > u16::MAX as usize {
+            return bad("width", format!("{}×{} px is not in 8..65535", self.width, self.height));
+        }
+        if !(self.sampling.min_rate_hz > 0.0 && self.sampling.max_rate_hz >= self.sampling.min_rate_hz) {
+            return bad("sampling.max_rate_hz", "rates must satisfy 0 < min_rate_hz ≤ max_rate_hz".into());
+        }
+        if !(self.sampling.quantile > 0.0 && self.sampling.quantile <= 1.0 && self.sampling.lambda > 0.0) {
+            return bad("sampling.quantile", "quantile must be in (0, 1] and lambda positive".into());
+        }
+        if !(self.esim.contrast_on > 0.0 && self.esim.contrast_off > 0.0) {
+            return bad("esim.contrast_on", "contrast thresholds must be positive".into());
+        }
+        if self.lidar.columns == 0 || self.lidar.beams == 0 || self.lidar.voxel_m <= 0.0 || self.lidar.sweep_us <= 0 {
+            return bad("lidar", "beams, columns, voxel_m and sweep_us must be positive".into());
+        }
+        Ok(())
+    }
+}
+
+/// Simulates `scene` under `config`; events go to `sink`, `progress(fraction)` is called as the
+/// work advances. Deterministic for `config.seed`.
+pub fn simulate(scene: &Scene, config: &SimConfig, sink: &mut dyn EventSink, progress: &mut dyn FnMut(f64)) -> Result<Sequence, SimError> {
+    config.validate()?;
+    scene.validate(std::path::Path::new(&format!("<scene {}>", scene.name)))?;
+    let world = World::new(scene);
+    let rig = Rig::evk4_like(config.width, config.height);
+    let duration_us = (config.seconds * 1e6).round() as i64;
+    let mut rng = Pcg64Mcg::seed_from_u64(config.seed);
+    // The spline covers the last LiDAR sweep, which starts at the last GT time.
+    let span_s = config.seconds + config.lidar.sweep_us as f64 * 1e-6;
+    let trajectory = Trajectory::generate(scene.profile, &scene.region, &world, span_s, config.clearance_m, &mut rng);
+    let world_from_lidar = |t_us: i64| trajectory.world_from_body(t_us as f64 * 1e-6);
+    let ts_us = gt_times_us(duration_us);
+    let preview_t = ts_us[ts_us.len() / 2].max(ts_us[ts_us.len().min(2) - 1]);
+
+    // Events: render with adaptive sampling and feed ESIM.
+    let renderer = Renderer::new(&rig.camera, RenderOptions { edge_supersample: config.edge_supersample, background: config.background });
+    let render_at = |t_us: i64| renderer.render(&world, &rig.world_from_cam(&world_from_lidar(t_us)));
+    let mut esim = Esim::new(config.esim.clone(), config.width, config.height, config.seed ^ 0xE5_1A);
+    let c_min = config.esim.contrast_on.min(config.esim.contrast_off);
+    let (dt_min_us, dt_max_us) = (1e6 / config.sampling.max_rate_hz, 1e6 / config.sampling.min_rate_hz);
+    let mut ts_event_index = Vec::with_capacity(ts_us.len());
+    let mut pending_ts = ts_us.iter().copied().peekable();
+    let mut event_count: u64 = 0;
+    let mut frame_count: u64 = 0;
+    let mut preview: Option<Preview> = None;
+    let pixels = config.width * config.height;
+    let (mut on_counts, mut off_counts) = (vec![0u16; pixels], vec![0u16; pixels]);
+
+    let first = render_at(0);
+    let mut prev_log = log_frame(&first.intensity, config.esim.log_eps);
+    esim.step(&prev_log, 0);
+    frame_count += 1;
+    let mut t_us = 0i64;
+    let mut dt_us = dt_min_us;
+    while t_us < duration_us {
+        let mut t_next = (t_us + dt_us.round().max(1.0) as i64).min(duration_us);
+        // Land exactly on the preview time so its frame is rendered there.
+        if t_us < preview_t && t_next > preview_t {
+            t_next = preview_t;
+        }
+        let frame = render_at(t_next);
+        let log = log_frame(&frame.intensity, config.esim.log_eps);
+        let change = change_quantile(&prev_log, &log, config.sampling.quantile);
+        let events = esim.step(&log, t_next);
+        frame_count += 1;
+        // Ground-truth event indices: the first event with t ≥ ts.
+        if let Some(last) = events.last() {
+            while let Some(&ts) = pending_ts.peek() {
+                if ts > last.t_us {
+                    break;
+                }
+                ts_event_index.push(event_count + events.partition_point(|e| e.t_us < ts) as u64);
+                pending_ts.next();
+            }
+        }
+        for e in events.iter().filter(|e| e.t_us >= preview_t - 100_000 && e.t_us < preview_t) {
+            let i = e.y as usize * config.width + e.x as usize;
+            let counts = if e.on { &mut on_counts } else { &mut off_counts };
+            counts[i] = counts[i].saturating_add(1);
+        }
+        event_count += events.len() as u64;
+        sink.push(&events).map_err(SimError::Sink)?;
+        if t_next == preview_t {
+            preview = Some(Preview { t_us: preview_t, frame, on_counts: Vec::new(), off_counts: Vec::new() });
+        }
+        let rate = change / (t_next - t_us) as f64;
+        dt_us = if rate > 0.0 { (config.sampling.lambda * c_min / rate).clamp(dt_min_us, dt_max_us) } else { dt_max_us };
+        prev_log = log;
+        t_us = t_next;
+        progress(0.8 * t_us as f64 / duration_us as f64);
+    }
+    ts_event_index.extend(pending_ts.map(|_| event_count));
+    if let Some(p) = preview.as_mut() {
+        p.on_counts = on_counts;
+        p.off_counts = off_counts;
+    }
+
+    // LiDAR: one sweep per GT time, accumulated in L0.
+    let lidar0_from_world = world_from_lidar(ts_us[0]).inverse();
+    let mut map = VoxelMap::new(config.lidar.voxel_m);
+    for (n, &ts) in ts_us.iter().enumerate() {
+        let points = sweep(&world, &config.lidar, &world_from_lidar, ts, config.seed ^ 0x11DA_5, n as u64);
+        map.insert(to_frame(points, &lidar0_from_world));
+        progress(0.8 + 0.2 * (n + 1) as f64 / ts_us.len() as f64);
+    }
+
+    // Poses: Ln_T_L0 = (W_T_Ln)⁻¹·W_T_L0 and Cn_T_C0 = Cn_T_L·Ln_T_L0·L_T_Cn (data-formats.md §1.3).
+    let world_from_lidar0 = lidar0_from_world.inverse();
+    let lidar_from_map: Vec<Isometry3<f64>> = ts_us.iter().map(|&t| world_from_lidar(t).inverse() * world_from_lidar0).collect();
+    let cam_from_cam0 = lidar_from_map.iter().map(|ln_t_l0| rig.cam_from_lidar * ln_t_l0 * rig.cam_from_lidar.inverse()).collect();
+    Ok(Sequence {
+        rig,
+        trajectory,
+        ts_us,
+        ts_event_index,
+        lidar_from_map,
+        cam_from_cam0,
+        map: map.points(),
+        event_count,
+        frame_count,
+        preview,
+    })
+}
+
+/// The `quantile` of |b − a| over a strided subset of the pixels (every 7th: plenty for a
+/// quantile, and cheap).
+fn change_quantile(a: &[f32], b: &[f32], quantile: f64) -> f64 {
+    let mut d: Vec<f32> = a.iter().zip(b).step_by(7).map(|(x, y)| (y - x).abs()).collect();
+    if d.is_empty() {
+        return 0.0;
+    }
+    let k = ((d.len() - 1) as f64 * quantile).round() as usize;
+    let (_, v, _) = d.select_nth_unstable_by(k, f32::total_cmp);
+    f64::from(*v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::presets::preset;
+
+    struct Collect(Vec<SimEvent>);
+    impl EventSink for Collect {
+        fn push(&mut self, events: &[SimEvent]) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+            self.0.extend_from_slice(events);
+            Ok(())
+        }
+    }
+
+    pub(crate) fn tiny() -> SimConfig {
+        SimConfig {
+            seconds: 0.3,
+            width: 160,
+            height: 120,
+            lidar: LidarConfig { columns: 128, beams: 16, ..LidarConfig::default() },
+            ..SimConfig::default()
+        }
+    }
+
+    #[test]
+    fn tiny_sequence_is_consistent() {
+        let scene = preset("indoor", 1).unwrap();
+        let mut sink = Collect(Vec::new());
+        let seq = simulate(&scene, &tiny(), &mut sink, &mut |_| {}).unwrap();
+        let events = sink.0;
+        assert_eq!(seq.event_count as usize, events.len());
+        assert!(events.len() > 1000, "only {} events", events.len());
+        assert!(events.windows(2).all(|w| w[0].t_us <= w[1].t_us), "events are not sorted by time");
+        assert_eq!(seq.ts_us, vec![0, 100_000, 200_000, 300_000]);
+        for (ts, &idx) in seq.ts_us.iter().zip(&seq.ts_event_index) {
+            assert_eq!(idx as usize, events.partition_point(|e| e.t_us < *ts), "ts {ts}");
+        }
+        // Cn_T_C0 is the identity at n = 0 and matches the rig chain everywhere.
+        assert!(seq.cam_from_cam0[0].translation.vector.norm() < 1e-12 && seq.cam_from_cam0[0].rotation.angle() < 1e-12);
+        let world_from_cam = |t: i64| seq.rig.world_from_cam(&seq.trajectory.world_from_body(t as f64 * 1e-6));
+        let direct = world_from_cam(200_000).inverse() * world_from_cam(0);
+        let diff = direct.inverse() * seq.cam_from_cam0[2];
+        assert!(diff.translation.vector.norm() < 1e-9 && diff.rotation.angle() < 1e-9);
+        assert!(seq.map.len() > 200, "{} map points", seq.map.len());
+        let preview = seq.preview.expect("a preview");
+        assert_eq!(preview.t_us, 200_000);
+        assert!(preview.on_counts.iter().chain(&preview.off_counts).any(|&c| c > 0));
+    }
+}
