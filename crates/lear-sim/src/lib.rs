@@ -13,6 +13,7 @@
 //! - [`lidar`]: the spinning LiDAR and the voxel-downsampled global map in L0 (§5.5).
 //! - [`sequence`]: one whole sequence: adaptive frame sampling, events, LiDAR map, GT poses (§5.6).
 //! - [`m3ed_writer`]: the `<seq>_data.h5`, `<seq>_pose_gt.h5`, `<seq>_global.pcd` files (§1).
+//! - [`preview`]: the preview PNG: frame, event image, bird's-eye map with the trajectory.
 //! - [`presets`]: the `indoor`, `corridor`, `outdoor` and `forest` scenes, varied by seed.
 #![warn(missing_docs)]
 
@@ -21,6 +22,7 @@ pub mod intersect;
 pub mod lidar;
 pub mod m3ed_writer;
 pub mod presets;
+pub mod preview;
 pub mod render;
 pub mod rig;
 pub mod scene;
@@ -33,6 +35,7 @@ pub use intersect::{Hit, World};
 pub use m3ed_writer::{M3edPaths, M3edWriter, WriteError};
 pub use lidar::{LidarConfig, LidarPoint, VoxelMap};
 pub use presets::{PRESETS, preset};
+pub use preview::preview_image;
 pub use render::{Frame, RenderOptions, Renderer};
 pub use rig::Rig;
 pub use sequence::{EventSink, Preview, SamplingConfig, Sequence, SimConfig, SimError, simulate};

@@ -298,6 +298,16 @@ mod tests {
             assert_eq!(idx as usize, t.partition_point(|&v| v < k as i64 * 1000), "ms_map_idx[{k}]");
         }
         assert_eq!(data.chunk_shape("/prophesee/left/ms_map_idx").unwrap(), None);
+        // The project's M3ED event reader sees the same stream.
+        let reader = lear_events::h5_layout::H5EventReader::open(&paths.data, Some("left")).unwrap().with_size(160, 120);
+        assert_eq!(reader.len(), n);
+        let events = reader.read(0..n).unwrap();
+        assert_eq!(events.t, t);
+        assert_eq!(events.x, x);
+        assert!(events.p.iter().zip(&p).all(|(a, b)| i16::from(*a) == i16::from(*b)));
+        for ts in &seq.ts_us {
+            assert_eq!(reader.first_at_or_after(*ts).unwrap(), t.partition_point(|&v| v < *ts));
+        }
         assert_eq!(data.read_string("/prophesee/left/calib/camera_model").unwrap(), "pinhole");
         assert_eq!(data.read_string("/prophesee/left/calib/distortion_model").unwrap(), "radtan");
         let intrinsics: Vec<f64> = data.read_1d("/prophesee/left/calib/intrinsics").unwrap();
