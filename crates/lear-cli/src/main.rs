@@ -11,6 +11,7 @@ use clap::{Parser, Subcommand};
 mod bench;
 // Subcommand modules (one line each, alphabetical).
 mod net;
+mod simulate;
 
 #[derive(Parser)]
 #[command(name = "lear", version, about = "Event-camera localisation in LiDAR maps (LEAR, EVLoc)")]
@@ -30,6 +31,8 @@ enum Command {
     // Subcommand variants (one per module).
     /// Import an official PyTorch checkpoint (EVLoc) into a lear model file.
     Import(net::ImportArgs),
+    /// Simulate a synthetic sequence (events, LiDAR map, GT poses) in the M3ED layout.
+    Simulate(simulate::SimulateArgs),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -43,5 +46,6 @@ fn main() -> anyhow::Result<()> {
         Command::Bench(cmd) => bench::run(cmd),
         // Subcommand dispatch (one arm per module).
         Command::Import(args) => net::run_import(args),
+        Command::Simulate(args) => simulate::run(args),
     }
 }
