@@ -9,8 +9,14 @@
 //! - [`render`]: projection → z-buffer → occlusion for one view (§4.2–§4.4).
 //! - [`gt_flow`]: the GT flow and the network's depth input (§4.5).
 //! - [`crop`]: the train / test crops and the principal-point shift (§4.8).
+//! - [`densify`]: IP-Basic `sparse_to_dense` (§4.6).
+//! - [`edges`]: the GT edge mask I_ED (§4.6) and the oracle masked depth (§4.7).
+//! - `opencv_filters` (crate-private): OpenCV-equivalent float32 morphology, median and
+//!   bilateral filters used by `densify` (§4.6).
 #![warn(missing_docs)]
 pub mod crop;
+pub mod densify;
+pub mod edges;
 pub mod gt_flow;
 pub mod image;
 pub mod occlusion;
@@ -18,8 +24,13 @@ pub mod pointmap;
 pub mod projection;
 pub mod render;
 pub mod zbuffer;
+mod opencv_filters;
 
 pub use crop::{CropError, CropWindow};
+pub use densify::{DensifyError, SPARSE_TO_DENSE_MAX_DEPTH, sparse_to_dense};
+pub use edges::{
+    EdgeError, GtEdges, Mask, event_activity_mask, gt_edge_mask, gt_edge_mask_from_depth, gt_view_depth, oracle_masked_depth,
+};
 pub use gt_flow::{GtFlow, depth_input, gt_flow};
 pub use image::{DepthImage, FlowImage, Image, IndexImage, NO_POINT, ShapeError};
 pub use occlusion::{OcclusionParams, occlusion_filter};

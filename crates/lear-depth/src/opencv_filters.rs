@@ -18,6 +18,8 @@
 //!   it with weight 1 after the table loop). The test
 //!   `imageproc_bilateral_differs_from_opencv` shows the difference on the golden fixture.
 
+use rayon::prelude::*;
+
 /// One of OpenCV's grey-level morphology operators (`cv::dilate`, `cv::erode`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Morph {
@@ -137,25 +139,76 @@ fn morph_offsets(src: &[f32], width: usize, height: usize, offsets: &[(isize, is
 /// `cv2.medianBlur(src, 5)` on float32: the exact median of the 5×5 neighbourhood, with the
 /// border replicated (OpenCV's sorting-network path for ksize 3 and 5 clamps row and column
 /// indices). Inputs must not hold NaN (the callers reject it).
+///
+/// Rows run in parallel. Within a row the 25 neighbours of every pixel are laid out as 25
+/// row-long planes and reduced by a fixed sequence of compare-exchanges (forgetful selection),
+/// which the compiler vectorises across pixels; it picks an input value, so it is exact.
 pub(crate) fn median_blur5(src: &[f32], width: usize, height: usize) -> Vec<f32> {
     debug_assert_eq!(src.len(), width * height);
     let mut out = vec![0.0; src.len()];
+    if src.is_empty() {
+        return out;
+    }
     let clamp = |i: isize, len: usize| i.clamp(0, len as isize - 1) as usize;
-    let mut window = [0.0f32; 25];
-    for row in 0..height {
-        let rows: [usize; 5] = std::array::from_fn(|k| clamp(row as isize + k as isize - 2, height));
-        for col in 0..width {
-            let cols: [usize; 5] = std::array::from_fn(|k| clamp(col as isize + k as isize - 2, width));
-            for (i, r) in rows.iter().enumerate() {
-                for (j, c) in cols.iter().enumerate() {
-                    window[5 * i + j] = src[r * width + c];
+    out.par_chunks_mut(width).enumerate().for_each_init(
+        || vec![0.0f32; 25 * width],
+        |planes, (row, out_row)| {
+            for (k, plane) in planes.chunks_exact_mut(width).enumerate() {
+                let src_row = &src[clamp(row as isize + (k / 5) as isize - 2, height) * width..][..width];
+                let dc = (k % 5) as isize - 2;
+                for (col, v) in plane.iter_mut().enumerate() {
+                    *v = src_row[clamp(col as isize + dc, width)];
                 }
             }
-            let (_, median, _) = window.select_nth_unstable_by(12, f32::total_cmp);
-            out[row * width + col] = *median;
-        }
-    }
+            out_row.copy_from_slice(forgetful_median_25(planes, width));
+        },
+    );
     out
+}
+
+/// Sorts two planes pixel-wise: afterwards `planes[a][j] ≤ planes[b][j]` for every j.
+fn compare_exchange(planes: &mut [f32], width: usize, a: usize, b: usize) {
+    debug_assert!(a != b);
+    let (lo, hi) = (a.min(b), a.max(b));
+    let (head, tail) = planes.split_at_mut(hi * width);
+    let (pa, pb) = (&mut head[lo * width..][..width], &mut tail[..width]);
+    let (first, second) = if a < b { (pa, pb) } else { (pb, pa) };
+    for (x, y) in first.iter_mut().zip(second.iter_mut()) {
+        let (p, q) = (*x, *y);
+        // Two independent selects rather than f32::min/max (no NaN here): LLVM lowers these to
+        // minps/maxps, about twice as fast as f32::min/max or one shared comparison.
+        let lo = if q < p { q } else { p };
+        let hi = if p < q { q } else { p };
+        *x = lo;
+        *y = hi;
+    }
+}
+
+/// The pixel-wise median of 25 planes of `width` values (their contents are scrambled).
+///
+/// Forgetful selection: among any n/2 + 2 of the candidates of a median-of-n, the smallest and
+/// the largest cannot be the median, so both are dropped and the next plane joins; 14 planes
+/// start, 11 rounds shrink the set to 3, whose middle is the median. 168 compare-exchanges.
+fn forgetful_median_25(planes: &mut [f32], width: usize) -> &[f32] {
+    let mut set: Vec<usize> = (0..14).collect();
+    let mut next = 14;
+    loop {
+        let last = set.len() - 1;
+        for i in 1..=last {
+            compare_exchange(planes, width, set[0], set[i]); // the minimum to set[0]
+        }
+        for i in 1..last {
+            compare_exchange(planes, width, set[i], set[last]); // the maximum to set[last]
+        }
+        if set.len() == 3 {
+            let median = set[1];
+            return &planes[median * width..][..width];
+        }
+        set.pop();
+        set.remove(0);
+        set.push(next);
+        next += 1;
+    }
 }
 
 /// Bins per channel of OpenCV's colour-weight table in `bilateralFilter_32f`.
@@ -211,26 +264,42 @@ pub(crate) fn bilateral(src: &[f32], width: usize, height: usize, d: usize, sigm
         }
     }
 
-    let mut out = vec![0.0; src.len()];
-    for row in 0..height {
-        for col in 0..width {
-            let centre = src[row * width + col];
-            let mut sum = 0.0f32;
-            let mut wsum = 0.0f32;
-            for &(di, dj, space_weight) in &taps {
-                let r = reflect_101(row as isize + di, height);
-                let c = reflect_101(col as isize + dj, width);
-                let val = src[r * width + c];
-                let alpha = (val - centre).abs() * scale_index;
-                let idx = (alpha as usize).min(EXP_BINS); // alpha ≥ 0, so `as` truncates = floors
-                let frac = alpha - idx as f32;
-                let w = space_weight * (exp_lut[idx] * (1.0 - frac) + exp_lut[idx + 1] * frac);
-                wsum += w;
-                sum += val * w;
-            }
-            out[row * width + col] = (sum + centre) / (wsum + 1.0);
+    // OpenCV's copyMakeBorder(radius, BORDER_REFLECT_101): the taps then index without tests.
+    let r = radius as usize;
+    let padded_width = width + 2 * r;
+    let mut padded = vec![0.0f32; padded_width * (height + 2 * r)];
+    for (pr, padded_row) in padded.chunks_exact_mut(padded_width).enumerate() {
+        let src_row = &src[reflect_101(pr as isize - radius, height) * width..][..width];
+        for (pc, v) in padded_row.iter_mut().enumerate() {
+            *v = src_row[reflect_101(pc as isize - radius, width)];
         }
     }
+
+    let mut out = vec![0.0; src.len()];
+    out.par_chunks_mut(width).enumerate().for_each_init(
+        || (vec![0.0f32; width], vec![0.0f32; width]),
+        |(sum, wsum), (row, out_row)| {
+            sum.fill(0.0);
+            wsum.fill(0.0);
+            let centre = &padded[(row + r) * padded_width + r..][..width];
+            // Taps in the outer loop, as OpenCV does, so each pixel accumulates in tap order.
+            for &(di, dj, space_weight) in &taps {
+                let start = (row as isize + radius + di) as usize * padded_width + (radius + dj) as usize;
+                let neighbour = &padded[start..][..width];
+                for (((s, ws), &val), &c) in sum.iter_mut().zip(wsum.iter_mut()).zip(neighbour).zip(centre) {
+                    let alpha = (val - c).abs() * scale_index;
+                    let idx = (alpha as usize).min(EXP_BINS); // alpha ≥ 0, so `as` truncates = floors
+                    let frac = alpha - idx as f32;
+                    let w = space_weight * (exp_lut[idx] * (1.0 - frac) + exp_lut[idx + 1] * frac);
+                    *ws += w;
+                    *s += val * w;
+                }
+            }
+            for (((o, s), ws), c) in out_row.iter_mut().zip(sum.iter()).zip(wsum.iter()).zip(centre) {
+                *o = (s + c) / (ws + 1.0);
+            }
+        },
+    );
     out
 }
 
@@ -283,7 +352,7 @@ mod tests {
         // zero-padded dilation, which would lift the border pixels to 0.
         let src = vec![-2.0f32; 6 * 5];
         assert_eq!(dilate(&src, 6, 5, &Kernel::diamond5()), src);
-        assert_eq!(erode(&vec![3.0f32; 30], 6, 5, &Kernel::ones(7)), vec![3.0f32; 30]);
+        assert_eq!(erode(&[3.0f32; 30], 6, 5, &Kernel::ones(7)), vec![3.0f32; 30]);
     }
 
     #[test]
@@ -299,6 +368,34 @@ mod tests {
         let out = median_blur5(&filter_input(), FIXTURE_W, FIXTURE_H);
         // An exact median of the same 25 values: no rounding, so no tolerance.
         assert_close(&out, &fixture_array("median_op"), 0.0, 0.0);
+    }
+
+    #[test]
+    fn median_equals_a_sorted_median_on_random_images() {
+        // An LCG (seeded) gives values with many ties and a few repeated extremes.
+        let mut state = 12345u64;
+        for (w, h) in [(1, 1), (2, 3), (7, 5), (13, 9)] {
+            let src: Vec<f32> = (0..w * h)
+                .map(|_| {
+                    state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    ((state >> 33) % 17) as f32 - 8.0
+                })
+                .collect();
+            let out = median_blur5(&src, w, h);
+            for row in 0..h {
+                for col in 0..w {
+                    let mut window: Vec<f32> = (0..25)
+                        .map(|k| {
+                            let r = (row as isize + k / 5 - 2).clamp(0, h as isize - 1) as usize;
+                            let c = (col as isize + k % 5 - 2).clamp(0, w as isize - 1) as usize;
+                            src[r * w + c]
+                        })
+                        .collect();
+                    window.sort_by(f32::total_cmp);
+                    assert_eq!(out[row * w + col], window[12], "{w}×{h} at ({row}, {col})");
+                }
+            }
+        }
     }
 
     #[test]
