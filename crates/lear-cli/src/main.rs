@@ -10,6 +10,7 @@ use clap::{Parser, Subcommand};
 
 mod bench;
 // Subcommand modules (one line each, alphabetical).
+mod bench_net;
 mod net;
 mod simulate;
 

@@ -11,7 +11,9 @@
 //! Field names are the official state-dict names (`fnet_lidar`, `fnet_event`, `cnet`,
 //! `update_block`, `edge_detector`, `edge_update_block.gru`, `enhance_corr_layer`).
 
-use burn::config::Config;
+use std::path::Path;
+
+use burn::config::{Config, config_to_json};
 use burn::module::Module;
 use burn::nn::conv::Conv2d;
 use burn::tensor::activation::{relu, sigmoid, tanh};
@@ -25,10 +27,12 @@ use crate::error::NetError;
 use crate::evloc::{IterState, Recurrence};
 use crate::extractor::{BasicEncoder, BasicEncoderConfig, NormFn};
 use crate::fusion::EncoderEdgeFusion;
+use crate::import::{EVLOC_KEYS, ImportReport, import_pytorch};
 use crate::sampling::coords_grid;
 use crate::update::{BasicUpdateBlock, SepConvGRU, SepConvGRUConfig};
 use crate::upsample::convex_upsample;
 use crate::warp::warp;
+use crate::weights::{CONFIG_KEY, load_into, read_header, save_model};
 
 /// Every width and count of LEAR: the flow network's ([`NetConfig`]) plus the edge branch's.
 /// Defaults are the paper's (27,766,239 parameters, §2.10).
@@ -357,6 +361,37 @@ impl BackboneEdgeFF {
     }
 }
 
+/// Architecture name of LEAR model files (weights.rs metadata).
+pub const LEAR_ARCH: &str = "lear";
+
+/// Imports the authors' LEAR checkpoint (`checkpoint.pth` / `best_model.pth`, a DataParallel
+/// state dict as main.py saves it) into a default-config [`BackboneEdgeFF`] on `device`.
+///
+/// LEAR's own keys (`fnet_lidar.edge_layer*`, `fusion*`, `edge_detector.*`,
+/// `edge_update_block.gru.*`, `enhance_corr_layer`) equal our paths, so the mapping is EVLoc's
+/// ([`EVLOC_KEYS`]: `module.` prefix, `downsample.0`, the mask head, BatchNorm aliases).
+pub fn import_lear(path: &Path, device: &Device) -> Result<(BackboneEdgeFF, ImportReport), NetError> {
+    let model = BackboneEdgeFF::new(&LearConfig::default(), device)?;
+    import_pytorch(model, path, &EVLOC_KEYS)
+}
+
+/// Saves a LEAR model (arch [`LEAR_ARCH`], with its [`LearConfig`]) in our burnpack format.
+pub fn save_lear(model: &BackboneEdgeFF, path: &Path) -> Result<(), NetError> {
+    save_model(model, LEAR_ARCH, &config_to_json(&model.config), path)
+}
+
+/// Loads a LEAR model written by [`save_lear`] onto `device`.
+pub fn load_lear(path: &Path, device: &Device) -> Result<BackboneEdgeFF, NetError> {
+    let load_err = |message: String| NetError::Load { path: path.to_path_buf(), message };
+    let (arch, config_json) = read_header(path)?;
+    if arch != LEAR_ARCH {
+        return Err(load_err(format!("the file holds a `{arch}` model, not `{LEAR_ARCH}`")));
+    }
+    let config = LearConfig::load_binary(config_json.as_bytes()).map_err(|e| load_err(format!("metadata `{CONFIG_KEY}`: {e}")))?;
+    let model = BackboneEdgeFF::new(&config, device)?;
+    load_into(model, path)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -437,5 +472,29 @@ mod tests {
         let e = Tensor::<4>::random([1, 2, 32, 32], Distribution::Uniform(0.0, 1.0), &device);
         let out = model.forward(d, e, 2, true).unwrap();
         assert_eq!((out.flow_up_all.len(), out.edge_prob_all.len()), (2, 1));
+    }
+
+    #[test]
+    fn save_load_round_trip_keeps_weights_and_config() {
+        let device = Device::flex();
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("lear.bpk");
+        let config = LearConfig::tiny();
+        let model = BackboneEdgeFF::new(&config, &device).unwrap();
+        save_lear(&model, &path).unwrap();
+        let loaded = load_lear(&path, &device).unwrap();
+        assert_eq!(loaded.config, config);
+        let d = Tensor::<4>::random([1, 1, 32, 32], Distribution::Uniform(0.0, 1.0), &device);
+        let e = Tensor::<4>::random([1, 2, 32, 32], Distribution::Uniform(0.0, 1.0), &device);
+        let a = model.forward(d.clone(), e.clone(), 2, false).unwrap();
+        let b = loaded.forward(d, e, 2, false).unwrap();
+        assert_eq!((a.flow_up - b.flow_up).abs().max().into_scalar::<f32>(), 0.0);
+        assert_eq!((a.edge_prob - b.edge_prob).abs().max().into_scalar::<f32>(), 0.0);
+        // An EVLoc file is refused by name.
+        let evloc = crate::evloc::BackboneEvent::new(&NetConfig::tiny(), &device).unwrap();
+        let other = dir.path().join("evloc.bpk");
+        crate::weights::save_evloc(&evloc, &other).unwrap();
+        let err = load_lear(&other, &device).unwrap_err().to_string();
+        assert!(err.contains("evloc.bpk") && err.contains("`evloc`"), "{err}");
     }
 }

@@ -13,6 +13,7 @@
 //! - [`edge`]: the HED VGG trunk, [`DecoderEdge`] and HEAD's [`EdgeDetector`] (§2.3.1, §2.3.4, §2.8).
 //! - [`fusion`]: [`EncoderEdgeFusion`], LEAR's CFF depth encoder (§2.3.1).
 //! - [`lear`]: [`BackboneEdgeFF`], the LEAR network with IFR, and the CFF-only ablation (§2.3, §1.3).
+//! - [`ablation`]: [`BackboneEdge`], the HED-in-front baselines: Direct Mask and HEAD's edge concat (§1.3, §2.8).
 //! - [`evloc`]: [`BackboneEvent`], the EVLoc network, its inference API (§2.2).
 //! - [`formula`]: the parity fixture's formula weights, applied to any module by name.
 //! - [`import`]: official `.pth` import through burn's `PytorchStore` (§2.11 key mapping).
@@ -20,6 +21,7 @@
 //! - [`error`]: [`NetError`].
 #![warn(missing_docs)]
 
+pub mod ablation;
 pub mod config;
 pub mod conv;
 pub mod corr;
@@ -37,13 +39,17 @@ pub mod upsample;
 pub mod warp;
 pub mod weights;
 
+pub use ablation::{BackboneEdge, EdgeGuidance, EdgeGuidedOutput};
 pub use config::NetConfig;
 pub use corr::CorrPyramid;
 pub use edge::{DecoderEdge, DecoderEdgeConfig, EdgeDetector, EdgeDetectorConfig, EdgeFeatures};
 pub use error::NetError;
 pub use evloc::{BackboneEvent, Encoded, FlowOutput, IterOutput, IterState, Recurrence};
 pub use fusion::EncoderEdgeFusion;
-pub use lear::{BackboneEdgeFF, EdgeUpdateBlock, LearConfig, LearEncoded, LearIterOutput, LearOutput, LearRecurrence, LearState};
+pub use lear::{
+    BackboneEdgeFF, EdgeUpdateBlock, LearConfig, LearEncoded, LearIterOutput, LearOutput, LearRecurrence, LearState, import_lear,
+    load_lear, save_lear,
+};
 pub use formula::{apply_formula, formula_values};
 pub use import::{EVLOC_KEYS, ImportReport, KeyMapping, evloc_official_key, import_pytorch};
 pub use weights::{load_evloc, save_evloc};

@@ -13,7 +13,7 @@ mod common;
 
 use burn::tensor::{Device, Tensor};
 use common::{Fixture, check_formula_sums, tensors_by_official_key};
-use lear_net::{BackboneEdgeFF, EVLOC_KEYS, IterState, LearConfig, LearState, apply_formula, evloc_official_key, import_pytorch};
+use lear_net::{BackboneEdgeFF, IterState, LearConfig, LearState, apply_formula, evloc_official_key, import_lear};
 
 /// README "Recommended tolerances", lear: (tensor, atol free, atol forced); `None` = no free
 /// tolerance (encoders have no forced one; "chaotic" free rows are not checked free).
@@ -197,8 +197,7 @@ fn importing_a_lear_formula_checkpoint_gives_the_formula_weights() {
         .map(std::path::PathBuf::from)
         .expect("set LEAR_FORMULA_PTH to a LEAR formula-weights .pth (see this test's doc)");
     let device = Device::flex();
-    let fresh = BackboneEdgeFF::new(&LearConfig::default(), &device).unwrap();
-    let (imported, report) = import_pytorch(fresh, &path, &EVLOC_KEYS).unwrap_or_else(|e| panic!("{e}"));
+    let (imported, report) = import_lear(&path, &device).unwrap_or_else(|e| panic!("{e}"));
     // Of the 275 entries, the 2 × 5 `downsample.1` aliases and the 15 other BatchNorm
     // `num_batches_tracked` counters stay unused.
     assert_eq!(report.ignored.len(), 10 + 15, "{:?}", report.ignored);
