@@ -28,6 +28,7 @@ fn msac_score_avx2(pose: &CameraPose, data: &Correspondences, sq_threshold: f64)
 }
 
 const LANES: usize = 4;
+const CHUNK: usize = 64;
 
 #[inline(always)]
 fn msac_score_kernel(pose: &CameraPose, data: &Correspondences, sq_threshold: f64) -> (f64, usize) {
@@ -42,36 +43,49 @@ fn msac_score_kernel(pose: &CameraPose, data: &Correspondences, sq_threshold: f6
     let n = data.len();
     let (u, v, x, y, z) = (&data.u[..n], &data.v[..n], &data.x[..n], &data.y[..n], &data.z[..n]);
 
-    let point = |i: usize| -> (f64, bool) {
-        let (px, py, pz) = (x[i], y[i], z[i]);
-        let xc = rm[0] * px + rm[1] * py + rm[2] * pz + t0;
-        let yc = rm[3] * px + rm[4] * py + rm[5] * pz + t1;
-        let zc = rm[6] * px + rm[7] * py + rm[8] * pz + t2;
-        let inv_z = 1.0 / zc;
-        let ru = xc * inv_z - u[i];
-        let rv = yc * inv_z - v[i];
-        let r2 = ru * ru + rv * rv;
-        // NaN-safe: a NaN residual (zc = 0 with xc = 0) fails `<` and counts as an outlier.
-        let inlier = zc > 0.0 && r2 < sq_threshold;
-        (if inlier { r2 } else { sq_threshold }, inlier)
-    };
-
+    // Chunks of CHUNK points: first a pure map (no reduction, so LLVM vectorises it at full
+    // width) into per-point costs and inlier flags, then a reduction over four lane accumulators.
+    let mut cost = [0.0f64; CHUNK];
+    let mut flag = [0.0f64; CHUNK];
     let mut score = [0.0f64; LANES];
-    let mut count = [0usize; LANES];
-    let blocks = n / LANES;
-    for b in 0..blocks {
-        for lane in 0..LANES {
-            let (s, inlier) = point(b * LANES + lane);
-            score[lane] += s;
-            count[lane] += usize::from(inlier);
+    let mut count = [0.0f64; LANES];
+    let mut start = 0;
+    while start < n {
+        let len = CHUNK.min(n - start);
+        let end = start + len;
+        let (xs, ys, zs) = (&x[start..end], &y[start..end], &z[start..end]);
+        let (us, vs) = (&u[start..end], &v[start..end]);
+        let (cost, flag) = (&mut cost[..len], &mut flag[..len]);
+        for l in 0..len {
+            let xc = rm[0] * xs[l] + rm[1] * ys[l] + rm[2] * zs[l] + t0;
+            let yc = rm[3] * xs[l] + rm[4] * ys[l] + rm[5] * zs[l] + t1;
+            let zc = rm[6] * xs[l] + rm[7] * ys[l] + rm[8] * zs[l] + t2;
+            let inv_z = 1.0 / zc;
+            let ru = xc * inv_z - us[l];
+            let rv = yc * inv_z - vs[l];
+            let r2 = ru * ru + rv * rv;
+            // NaN-safe: a NaN residual (zc = 0 with xc = 0) fails `<` and counts as an outlier.
+            let inlier = (zc > 0.0) & (r2 < sq_threshold);
+            cost[l] = if inlier { r2 } else { sq_threshold };
+            flag[l] = if inlier { 1.0 } else { 0.0 };
         }
+        let mut c4 = cost.chunks_exact(LANES);
+        let mut f4 = flag.chunks_exact(LANES);
+        for (c, f) in (&mut c4).zip(&mut f4) {
+            for l in 0..LANES {
+                score[l] += c[l];
+                count[l] += f[l];
+            }
+        }
+        for (c, f) in c4.remainder().iter().zip(f4.remainder()) {
+            score[0] += c;
+            count[0] += f;
+        }
+        start = end;
     }
-    for i in blocks * LANES..n {
-        let (s, inlier) = point(i);
-        score[0] += s;
-        count[0] += usize::from(inlier);
-    }
-    ((score[0] + score[1]) + (score[2] + score[3]), count.iter().sum())
+    let total = (score[0] + score[1]) + (score[2] + score[3]);
+    // Counts below 2⁵³ are exact in f64.
+    (total, (count[0] + count[1] + count[2] + count[3]) as usize)
 }
 
 #[cfg(test)]
