@@ -50,7 +50,7 @@ mod tests {
 
     #[test]
     fn initialisations_have_pytorchs_scales() {
-        let device = Device::flex();
+        let device = crate::test_device();
         let conv = conv2d(64, 128, [3, 3], 1, [1, 1], ConvInit::KaimingFanOut, &device);
         let w: Vec<f32> = conv.weight.val().into_data().try_into_vec_as::<f32>().unwrap();
         let std = (w.iter().map(|v| v * v).sum::<f32>() / w.len() as f32).sqrt();

@@ -16,10 +16,15 @@ use crate::sampling::bilinear_sampler;
 /// The correlation pyramid of two feature maps: level l holds, for every source pixel of
 /// `fmap1`, the correlations with all targets of `fmap2`, 2×2-average-pooled l times over the
 /// target dimensions (§2.5 "Pyramid").
+///
+/// The levels are stored side by side in one [B·H·W, Σ H_l·W_l] matrix, so that the lookup of
+/// all levels is a single gather (and its backward a single scatter).
 #[derive(Debug, Clone)]
 pub struct CorrPyramid {
-    /// Level l: [B·H·W, H_l, W_l] (source pixel major, then target rows and columns).
-    levels: Vec<Tensor<3>>,
+    /// [B·H·W, Σ_l H_l·W_l]: row = source pixel, then level l's targets row-major at `starts[l]`.
+    flat: Tensor<2>,
+    sizes: Vec<[usize; 2]>,
+    starts: Vec<usize>,
     batch: usize,
     height: usize,
     width: usize,
@@ -31,32 +36,41 @@ impl CorrPyramid {
     /// `fmap1`, `fmap2`: [B, C, H, W] (F_D and F_EV at 1/8).
     pub fn new(fmap1: Tensor<4>, fmap2: Tensor<4>, num_levels: usize) -> Self {
         let [b, c, h, w] = fmap1.dims();
+        let n = b * h * w;
         let f1 = fmap1.reshape([b, c, h * w]).swap_dims(1, 2);
         let f2 = fmap2.reshape([b, c, h * w]);
         let corr = f1.matmul(f2) / (c as f32).sqrt();
-        let mut level = corr.reshape([b * h * w, 1, h, w]);
-        let mut levels = Vec::with_capacity(num_levels);
+        let mut level = corr.reshape([n, 1, h, w]);
+        let (mut parts, mut sizes, mut starts) = (Vec::new(), Vec::new(), Vec::new());
+        let mut start = 0;
         for l in 0..num_levels {
             if l > 0 {
                 level = avg_pool2d(level, AvgPoolOptions::new([2, 2]).with_stride([2, 2]));
             }
-            let [n, _, hl, wl] = level.dims();
-            levels.push(level.clone().reshape([n, hl, wl]));
+            let [_, _, hl, wl] = level.dims();
+            parts.push(level.clone().reshape([n, hl * wl]));
+            sizes.push([hl, wl]);
+            starts.push(start);
+            start += hl * wl;
         }
-        Self { levels, batch: b, height: h, width: w }
+        Self { flat: Tensor::cat(parts, 1), sizes, starts, batch: b, height: h, width: w }
     }
 
     /// Number of pyramid levels.
     pub fn num_levels(&self) -> usize {
-        self.levels.len()
+        self.sizes.len()
     }
 
     /// Target size (H_l, W_l) of each level.
     pub fn level_sizes(&self) -> Vec<[usize; 2]> {
-        self.levels.iter().map(|l| {
-            let [_, h, w] = l.dims();
-            [h, w]
-        }).collect()
+        self.sizes.clone()
+    }
+
+    /// Level l as [B·H·W, H_l, W_l].
+    fn level(&self, l: usize) -> Tensor<3> {
+        let [hl, wl] = self.sizes[l];
+        let n = self.batch * self.height * self.width;
+        self.flat.clone().slice([0..n, self.starts[l]..self.starts[l] + hl * wl]).reshape([n, hl, wl])
     }
 
     /// Windowed lookup at `coords` [B, 2, H, W] (x, y in 1/8 pixels): for each level l, the
@@ -64,47 +78,54 @@ impl CorrPyramid {
     /// → [B, levels·(2r+1)², H, W], level-major; inside a level channel (2r+1)·a + b has
     /// x offset a − r and y offset b − r (RAFT's order: the outer index is the x offset).
     ///
-    /// Implementation: a (2r+2)² integer gather at ⌊coords/2^l⌋ − r, zeroed outside the level,
-    /// blended with the four weights of the shared fractional offset.
+    /// Implementation: one gather of the (2r+2)² integer positions from ⌊coords/2^l⌋ − r of every
+    /// level, zeroed outside the level, blended with the four weights of the fractional offset
+    /// that all samples of a (pixel, level) share. Differentiable in the volume and in `coords`.
     pub fn lookup(&self, coords: Tensor<4>, radius: usize) -> Tensor<4> {
         let (b, h, w) = (self.batch, self.height, self.width);
-        let n = b * h * w;
+        let (n, nl) = (b * h * w, self.sizes.len());
         let device = coords.device();
-        let k = 2 * radius + 2;
-        let win = 2 * radius + 1;
-        let centres = coords.permute([0, 2, 3, 1]).reshape([n, 2]);
-        let offsets = Tensor::<1, Int>::arange(-(radius as i64)..(radius as i64 + 2), &device).reshape([1, k]);
-        let mut out = Vec::with_capacity(self.levels.len());
-        for (l, level) in self.levels.iter().enumerate() {
-            let [_, hl, wl] = level.dims();
-            let centre = centres.clone() / (1u32 << l) as f32;
-            let base = centre.clone().floor();
-            let frac = centre - base.clone();
-            let base = base.int();
-            let bx = base.clone().slice([0..n, 0..1]);
-            let by = base.slice([0..n, 1..2]);
-            let ix = bx + offsets.clone(); // [n, k]
-            let iy = by + offsets.clone();
-            let valid_x = ix.clone().greater_equal_elem(0).float() * ix.clone().lower_elem(wl as i64).float();
-            let valid_y = iy.clone().greater_equal_elem(0).float() * iy.clone().lower_elem(hl as i64).float();
-            let ix = ix.clamp(0, wl as i64 - 1).reshape([n, 1, k]);
-            let iy = iy.clamp(0, hl as i64 - 1).reshape([n, k, 1]);
-            let flat = (iy * wl as i64 + ix).reshape([n, k * k]);
-            let patch = level.clone().reshape([n, hl * wl]).gather(1, flat).reshape([n, k, k]);
-            let patch = patch * (valid_y.reshape([n, k, 1]) * valid_x.reshape([n, 1, k]));
-            let fx = frac.clone().slice([0..n, 0..1]).reshape([n, 1, 1]);
-            let fy = frac.slice([0..n, 1..2]).reshape([n, 1, 1]);
-            // Blend rows (y) then columns (x): out[n, y, x] over the (2r+1)² window.
-            let top = patch.clone().slice([0..n, 0..win, 0..k]);
-            let bottom = patch.slice([0..n, 1..k, 0..k]);
-            let rows = top.clone() + (bottom - top) * fy;
-            let left = rows.clone().slice([0..n, 0..win, 0..win]);
-            let right = rows.slice([0..n, 0..win, 1..k]);
-            let window = left.clone() + (right - left) * fx;
-            out.push(window.swap_dims(1, 2).reshape([n, win * win]));
-        }
-        let channels = self.levels.len() * win * win;
-        Tensor::cat(out, 1).reshape([b, h, w, channels]).permute([0, 3, 1, 2])
+        let (k, win) = (2 * radius + 2, 2 * radius + 1);
+        let per_level = |f: &dyn Fn(usize) -> i64| -> Tensor<3, Int> {
+            let v: Vec<i64> = (0..nl).map(f).collect();
+            Tensor::<1, Int>::from_ints(v.as_slice(), &device).reshape([1, nl, 1])
+        };
+        let widths = per_level(&|l| self.sizes[l][1] as i64);
+        let heights = per_level(&|l| self.sizes[l][0] as i64);
+        let starts = per_level(&|l| self.starts[l] as i64);
+        let scales: Vec<f32> = (0..nl).map(|l| 1.0 / (1u32 << l) as f32).collect();
+        let scales = Tensor::<1>::from_floats(scales.as_slice(), &device).reshape([1, nl, 1]);
+
+        let centre = coords.permute([0, 2, 3, 1]).reshape([n, 1, 2]) * scales; // [n, L, 2], exact
+        let base = centre.clone().floor();
+        let frac = centre - base.clone();
+        let base = base.int();
+        let offsets = Tensor::<1, Int>::arange(-(radius as i64)..(radius as i64 + 2), &device).reshape([1, 1, k]);
+        let ix = base.clone().slice([0..n, 0..nl, 0..1]) + offsets.clone(); // [n, L, k]
+        let iy = base.slice([0..n, 0..nl, 1..2]) + offsets;
+        let inside = |i: Tensor<3, Int>, size: Tensor<3, Int>| {
+            let upper = i.clone().lower(size.expand([n, nl, k])).int();
+            i.greater_equal_elem(0).int() * upper
+        };
+        let valid_x = inside(ix.clone(), widths.clone());
+        let valid_y = inside(iy.clone(), heights);
+        let valid = valid_y.reshape([n, nl, k, 1]) * valid_x.reshape([n, nl, 1, k]); // [n, L, k, k]
+        let index = starts.reshape([1, nl, 1, 1]) + iy.reshape([n, nl, k, 1]) * widths.reshape([1, nl, 1, 1])
+            + ix.reshape([n, nl, 1, k]);
+        // Outside positions read element 0 and are zeroed by the mask.
+        let index = (index * valid.clone()).reshape([n, nl * k * k]);
+        let patch = self.flat.clone().gather(1, index).reshape([n, nl, k, k]) * valid.float();
+        let fx = frac.clone().slice([0..n, 0..nl, 0..1]).reshape([n, nl, 1, 1]);
+        let fy = frac.slice([0..n, 0..nl, 1..2]).reshape([n, nl, 1, 1]);
+        // Blend rows (y) then columns (x): window[n, l, y, x].
+        let top = patch.clone().slice([0..n, 0..nl, 0..win, 0..k]);
+        let bottom = patch.slice([0..n, 0..nl, 1..k, 0..k]);
+        let rows = top.clone() + (bottom - top) * fy;
+        let left = rows.clone().slice([0..n, 0..nl, 0..win, 0..win]);
+        let right = rows.slice([0..n, 0..nl, 0..win, 1..k]);
+        let window = left.clone() + (right - left) * fx;
+        let channels = nl * win * win;
+        window.swap_dims(2, 3).reshape([b, h, w, channels]).permute([0, 3, 1, 2])
     }
 
     /// The same lookup as [`lookup`](Self::lookup) written as RAFT writes it: one
@@ -121,14 +142,13 @@ impl CorrPyramid {
         let dy = d.reshape([1, win, 1]).expand([win, win, 1]);
         let delta = Tensor::cat(vec![dx, dy], 2).reshape([1, win, win, 2]);
         let centres = coords.permute([0, 2, 3, 1]).reshape([n, 1, 1, 2]);
-        let mut out = Vec::with_capacity(self.levels.len());
-        for (l, level) in self.levels.iter().enumerate() {
-            let [_, hl, wl] = level.dims();
+        let mut out = Vec::with_capacity(self.sizes.len());
+        for (l, &[hl, wl]) in self.sizes.iter().enumerate() {
             let xy = centres.clone() / (1u32 << l) as f32 + delta.clone();
-            let sampled = bilinear_sampler(level.clone().reshape([n, 1, hl, wl]), xy);
+            let sampled = bilinear_sampler(self.level(l).reshape([n, 1, hl, wl]), xy);
             out.push(sampled.reshape([n, win * win]));
         }
-        let channels = self.levels.len() * win * win;
+        let channels = self.sizes.len() * win * win;
         Tensor::cat(out, 1).reshape([b, h, w, channels]).permute([0, 3, 1, 2])
     }
 }
@@ -137,7 +157,7 @@ impl CorrPyramid {
 mod tests {
     use super::*;
     use crate::sampling::coords_grid;
-    use burn::tensor::{Device, Distribution};
+    use burn::tensor::Distribution;
 
     fn max_abs_diff(a: Tensor<4>, b: Tensor<4>) -> f32 {
         (a - b).abs().max().into_scalar::<f32>()
@@ -145,7 +165,7 @@ mod tests {
 
     #[test]
     fn pyramid_sizes_floor() {
-        let device = Device::flex();
+        let device = crate::test_device();
         let f = Tensor::<4>::random([1, 8, 9, 11], Distribution::Normal(0.0, 1.0), &device);
         let p = CorrPyramid::new(f.clone(), f, 4);
         assert_eq!(p.level_sizes(), vec![[9, 11], [4, 5], [2, 2], [1, 1]]);
@@ -153,12 +173,12 @@ mod tests {
 
     #[test]
     fn correlation_is_the_scaled_dot_product() {
-        let device = Device::flex();
+        let device = crate::test_device();
         let f1 = Tensor::<4>::random([1, 4, 2, 3], Distribution::Normal(0.0, 1.0), &device);
         let f2 = Tensor::<4>::random([1, 4, 2, 3], Distribution::Normal(0.0, 1.0), &device);
         let p = CorrPyramid::new(f1.clone(), f2.clone(), 1);
         // Source (row 1, col 2) = index 5, target (row 0, col 1).
-        let got = p.levels[0].clone().slice([5..6, 0..1, 1..2]).into_scalar::<f32>();
+        let got = p.level(0).slice([5..6, 0..1, 1..2]).into_scalar::<f32>();
         let a = f1.slice([0..1, 0..4, 1..2, 2..3]).reshape([4]);
         let bb = f2.slice([0..1, 0..4, 0..1, 1..2]).reshape([4]);
         let expected = (a * bb).sum().into_scalar::<f32>() / 2.0;
@@ -167,7 +187,7 @@ mod tests {
 
     #[test]
     fn fast_lookup_equals_grid_sample_lookup() {
-        let device = Device::flex();
+        let device = crate::test_device();
         // Every level keeps ≥ 2 rows and columns (8×10, 4×5, 2×2), as the model guarantees:
         // on a 1-pixel side RAFT's normalisation divides by zero.
         let (h, w) = (8, 10);
@@ -193,7 +213,7 @@ mod tests {
     #[test]
     fn channel_order_has_the_x_offset_outer() {
         // One target pixel set: correlation with source (0,0) is 1 at target (row 0, col 1) only.
-        let device = Device::flex();
+        let device = crate::test_device();
         let mut f2 = vec![0.0f32; 3 * 3];
         f2[1] = 1.0; // row 0, col 1
         let f1 = Tensor::<4>::ones([1, 1, 3, 3], &device);
@@ -208,7 +228,7 @@ mod tests {
 
     #[test]
     fn fast_lookup_gradients_equal_grid_sample_gradients() {
-        let device = Device::flex().autodiff();
+        let device = crate::test_device().autodiff();
         let (h, w) = (4, 6);
         let f1 = Tensor::<4>::random([1, 4, h, w], Distribution::Normal(0.0, 1.0), &device).require_grad();
         let f2 = Tensor::<4>::random([1, 4, h, w], Distribution::Normal(0.0, 1.0), &device);

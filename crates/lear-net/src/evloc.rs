@@ -200,7 +200,7 @@ mod tests {
 
     #[test]
     fn parameter_count_matches_the_reference() {
-        let device = Device::flex();
+        let device = crate::test_device();
         let model = BackboneEvent::new(&NetConfig::default(), &device).unwrap();
         // lear-reference.md §2.10, plus the running mean and variance of cnet's 1,440 BN channels,
         // which burn counts as parameters.
@@ -209,7 +209,7 @@ mod tests {
 
     #[test]
     fn rejects_bad_inputs() {
-        let device = Device::flex();
+        let device = crate::test_device();
         let model = BackboneEvent::new(&NetConfig::tiny(), &device).unwrap();
         let d = Tensor::<4>::zeros([1, 1, 24, 40], &device);
         let e = Tensor::<4>::zeros([1, 2, 24, 40], &device);
@@ -222,7 +222,7 @@ mod tests {
 
     #[test]
     fn forward_shapes_and_iterations() {
-        let device = Device::flex();
+        let device = crate::test_device();
         let model = BackboneEvent::new(&NetConfig::tiny(), &device).unwrap();
         let d = Tensor::<4>::random([2, 1, 32, 48], Distribution::Uniform(0.0, 1.0), &device);
         let e = Tensor::<4>::random([2, 2, 32, 48], Distribution::Uniform(0.0, 1.0), &device);

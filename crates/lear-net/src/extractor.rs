@@ -214,7 +214,7 @@ mod tests {
     #[test]
     fn parameter_counts_match_the_reference() {
         // lear-reference.md §2.10 (BatchNorm γ/β included, running statistics excluded).
-        let device = Device::flex();
+        let device = crate::test_device();
         let event = BasicEncoderConfig::new(2, 256, NormFn::Instance).init(&device);
         assert_eq!(count(&event), 1_063_712);
         let lidar = BasicEncoderConfig::new(1, 256, NormFn::Instance).init(&device);
@@ -225,8 +225,28 @@ mod tests {
     }
 
     #[test]
+    fn batch_norm_uses_batch_statistics_only_when_training() {
+        // style.md §2: batch statistics iff the input is on an autodiff device and the layer's
+        // training flag is on; running statistics otherwise. InstanceNorm always per sample.
+        let ad = crate::test_device().autodiff();
+        let norm = NormFn::Batch.init(2, &ad);
+        let x = Tensor::<4>::random([3, 2, 4, 4], burn::tensor::Distribution::Uniform(5.0, 6.0), &ad);
+        let train = norm.forward(x.clone()).mean().into_scalar::<f32>();
+        assert!(train.abs() < 1e-3, "training output mean {train}");
+        // One training step moved the running mean to 0.1·5.5 and the variance to ≈ 0.9:
+        // evaluation normalises with those, so the output stays near (5.5 − 0.55)/√0.9 ≈ 5.2.
+        let eval = norm.valid();
+        let plain = Tensor::<4>::from_data(x.clone().into_data(), &crate::test_device());
+        let eval_mean = eval.forward(plain).mean().into_scalar::<f32>();
+        assert!((eval_mean - 5.2).abs() < 0.2, "evaluation output mean {eval_mean}");
+        let inst = NormFn::Instance.init(2, &crate::test_device());
+        let plain = Tensor::<4>::from_data(x.into_data(), &crate::test_device());
+        assert!(inst.forward(plain).mean().into_scalar::<f32>().abs() < 1e-4);
+    }
+
+    #[test]
     fn shapes_follow_the_strides() {
-        let device = Device::flex();
+        let device = crate::test_device();
         let enc = BasicEncoderConfig::new(1, 16, NormFn::Batch).with_widths([4, 6, 8]).init(&device);
         let x = Tensor::<4>::ones([2, 1, 32, 48], &device);
         let s = enc.stem(x.clone());
@@ -240,7 +260,7 @@ mod tests {
     fn residual_block_is_relu_of_shortcut_plus_main() {
         // With zero conv weights and biases and no norm, the main path is 0, so a stride-1 block
         // is ReLU(x).
-        let device = Device::flex();
+        let device = crate::test_device();
         let mut block = ResidualBlockConfig::new(3, 3, NormFn::None).init(&device);
         let zero = |c: &mut Conv2d| {
             c.weight = c.weight.clone().map(|w| w.zeros_like());

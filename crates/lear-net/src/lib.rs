@@ -58,3 +58,18 @@ pub use sampling::{bilinear_sampler, coords_grid};
 pub use update::{BasicMotionEncoder, BasicUpdateBlock, FlowHead, MaskHead, SepConvGRU, SepConvGRUConfig, UpdateOutput};
 pub use upsample::convex_upsample;
 pub use warp::warp;
+
+/// The device the unit tests run on: Flex by default; LibTorch on the CPU when built with
+/// `tch` and `LEAR_TEST_DEVICE=tch` (or when Flex is not built).
+#[cfg(test)]
+pub(crate) fn test_device() -> burn::tensor::Device {
+    #[cfg(feature = "tch")]
+    if std::env::var("LEAR_TEST_DEVICE").as_deref() == Ok("tch") || cfg!(not(feature = "flex")) {
+        #[allow(deprecated)] // burn-tch is deprecated in 0.22 but is our GPU path
+        return burn::tensor::Device::libtorch();
+    }
+    #[cfg(feature = "flex")]
+    return burn::tensor::Device::flex();
+    #[cfg(not(feature = "flex"))]
+    unreachable!("lear-net needs the `flex` or the `tch` feature")
+}

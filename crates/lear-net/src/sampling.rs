@@ -34,7 +34,7 @@ mod tests {
 
     #[test]
     fn sampling_at_the_grid_returns_the_image() {
-        let device = Device::flex();
+        let device = crate::test_device();
         let img = Tensor::<1>::from_floats([1.0, 2.0, 3.0, 4.0, 5.0, 6.0], &device).reshape([1, 1, 2, 3]);
         let grid = coords_grid(1, 2, 3, &device).permute([0, 2, 3, 1]);
         let out: Vec<f32> = bilinear_sampler(img, grid).into_data().try_into_vec_as().unwrap();
@@ -45,7 +45,7 @@ mod tests {
 
     #[test]
     fn outside_samples_blend_with_zero() {
-        let device = Device::flex();
+        let device = crate::test_device();
         let img = Tensor::<4>::ones([1, 1, 2, 2], &device);
         let xy = Tensor::<1>::from_floats([-0.5, 0.0, 1.25, 1.0, 3.0, 0.0], &device).reshape([1, 1, 3, 2]);
         let out: Vec<f32> = bilinear_sampler(img, xy).into_data().try_into_vec_as().unwrap();

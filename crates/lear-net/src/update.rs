@@ -211,7 +211,7 @@ mod tests {
     #[test]
     fn parameter_counts_match_the_reference() {
         // lear-reference.md §2.10: BasicUpdateBlock 3,120,960, GRU 1,475,328; edge GRU 5,899,776.
-        let device = Device::flex();
+        let device = crate::test_device();
         let block = BasicUpdateBlock::new(&NetConfig::default(), &device);
         assert_eq!(block.num_params(), 3_120_960);
         assert_eq!(block.gru.num_params(), 1_475_328);
@@ -222,7 +222,7 @@ mod tests {
     #[test]
     fn gru_keeps_the_hidden_state_when_z_is_zero() {
         // A very negative update-gate bias makes z ≈ 0, so both passes return h.
-        let device = Device::flex();
+        let device = crate::test_device();
         let mut gru = SepConvGRUConfig::new(3, 2).init(&device);
         for conv in [&mut gru.convz1, &mut gru.convz2] {
             conv.weight = conv.weight.clone().map(|w| w.zeros_like());
@@ -236,7 +236,7 @@ mod tests {
 
     #[test]
     fn update_shapes() {
-        let device = Device::flex();
+        let device = crate::test_device();
         let c = NetConfig::tiny();
         let block = BasicUpdateBlock::new(&c, &device);
         let z = |ch| Tensor::<4>::zeros([2, ch, 4, 5], &device);

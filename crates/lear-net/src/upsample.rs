@@ -30,11 +30,11 @@ pub fn convex_upsample(flow: Tensor<4>, mask: Tensor<4>) -> Tensor<4> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use burn::tensor::{Device, Distribution};
+    use burn::tensor::Distribution;
 
     #[test]
     fn uniform_mask_of_a_constant_interior_flow_is_eight_times_it() {
-        let device = Device::flex();
+        let device = crate::test_device();
         let flow = Tensor::<4>::ones([1, 2, 3, 4], &device) * 0.5;
         let up = convex_upsample(flow, Tensor::<4>::zeros([1, 576, 3, 4], &device));
         assert_eq!(up.dims(), [1, 2, 24, 32]);
@@ -50,7 +50,7 @@ mod tests {
     fn a_peaked_mask_copies_the_chosen_neighbour() {
         // Put all weight on neighbour k = 5 (ky = 1, kx = 2: the right neighbour) for sub-pixel
         // (a, b) = (3, 6): output (8r + 3, 8c + 6) = 8·flow(r, c + 1).
-        let device = Device::flex();
+        let device = crate::test_device();
         let flow = Tensor::<4>::random([1, 2, 2, 3], Distribution::Normal(0.0, 1.0), &device);
         let mut m = vec![0.0f32; 576 * 6];
         for p in 0..6 {

@@ -24,11 +24,10 @@ pub fn warp(x: Tensor<4>, flow: Tensor<4>) -> Tensor<4> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use burn::tensor::Device;
 
     #[test]
     fn shifts_and_masks_out_of_range_samples() {
-        let device = Device::flex();
+        let device = crate::test_device();
         let x = Tensor::<1>::from_floats([1.0, 2.0, 3.0, 4.0, 5.0, 6.0], &device).reshape([1, 1, 2, 3]);
         // Flow +1 px in x: each pixel reads its right neighbour, the last column falls outside.
         let flow = Tensor::cat(vec![Tensor::<4>::ones([1, 1, 2, 3], &device), Tensor::zeros([1, 1, 2, 3], &device)], 1);

@@ -81,7 +81,7 @@ mod tests {
 
     #[test]
     fn save_load_round_trip_keeps_weights_and_config() {
-        let device = Device::flex();
+        let device = crate::test_device();
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("m.bpk");
         let model = BackboneEvent::new(&NetConfig::tiny(), &device).unwrap();
@@ -97,7 +97,7 @@ mod tests {
 
     #[test]
     fn wrong_files_are_named_errors() {
-        let device = Device::flex();
+        let device = crate::test_device();
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("junk.bpk");
         std::fs::write(&path, b"not a burnpack").unwrap();

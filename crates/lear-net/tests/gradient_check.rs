@@ -6,6 +6,8 @@
 //! One iteration: from the second on, the network detaches coords1 on purpose (RAFT, §2.2), so
 //! its gradient is not the derivative of the forward function a finite difference measures.
 
+mod common;
+
 use burn::module::Param;
 use burn::tensor::{Device, Tensor, TensorData};
 use lear_net::{BackboneEvent, NetConfig, apply_formula};
@@ -45,7 +47,7 @@ fn nudge(model: &BackboneEvent, select: Select, index: usize, delta: f32) -> Bac
 
 #[test]
 fn backward_matches_finite_differences() {
-    let device = Device::flex().autodiff();
+    let device = common::device().autodiff();
     let model = BackboneEvent::new(&NetConfig::tiny(), &device).expect("tiny config");
     // Deterministic weights: the parity formula over our own names.
     let (model, _) = apply_formula(model, &lear_net::evloc_official_key).expect("formula");

@@ -48,13 +48,13 @@ fn formula_model(device: &Device) -> BackboneEvent {
 
 #[test]
 fn formula_weights_match_the_key_list_sums() {
-    let model = formula_model(&Device::flex());
+    let model = formula_model(&common::device());
     check_formula_sums(&model, &evloc_official_key, "state_dict_keys_evloc.txt");
 }
 
 #[test]
 fn importing_the_formula_checkpoint_gives_the_formula_weights() {
-    let device = Device::flex();
+    let device = common::device();
     let path = fixture_path("evloc_formula.pth");
     let fresh = BackboneEvent::new(&NetConfig::default(), &device).unwrap();
     let (imported, report) = import_pytorch(fresh, &path, &EVLOC_KEYS).unwrap_or_else(|e| panic!("{e}"));
@@ -74,7 +74,7 @@ fn importing_the_formula_checkpoint_gives_the_formula_weights() {
 
 #[test]
 fn import_rejects_a_file_that_is_not_a_checkpoint() {
-    let device = Device::flex();
+    let device = common::device();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("bogus.pth");
     std::fs::write(&path, b"no zip here").unwrap();
@@ -85,7 +85,7 @@ fn import_rejects_a_file_that_is_not_a_checkpoint() {
 
 #[test]
 fn evloc_matches_the_official_intermediates() {
-    let device = Device::flex();
+    let device = common::device();
     let fx = Fixture::load("evloc.safetensors");
     let (h, w, iters) = (fx.meta_usize("H"), fx.meta_usize("W"), fx.meta_usize("iters"));
     let model = formula_model(&device);

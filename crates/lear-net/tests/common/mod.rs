@@ -9,6 +9,20 @@ use burn::module::Module;
 use burn::store::{BurnToPyTorchAdapter, ModuleSnapshot};
 use burn::tensor::{Device, Tensor, TensorData};
 
+/// The device the parity tests run on: Flex by default; LibTorch on the CPU when the crate is
+/// built with `tch` and `LEAR_TEST_DEVICE=tch` (or when Flex is not built at all).
+pub fn device() -> Device {
+    #[cfg(feature = "tch")]
+    if std::env::var("LEAR_TEST_DEVICE").as_deref() == Ok("tch") || cfg!(not(feature = "flex")) {
+        #[allow(deprecated)] // burn-tch is deprecated in 0.22 but is our GPU path
+        return Device::libtorch();
+    }
+    #[cfg(feature = "flex")]
+    return Device::flex();
+    #[cfg(not(feature = "flex"))]
+    unreachable!("lear-net needs the `flex` or the `tch` feature")
+}
+
 /// The fixture folder: `$LEAR_PARITY_FIXTURE`, else `shared/fixtures/parity` beside the repository.
 pub fn fixture_dir() -> PathBuf {
     std::env::var_os("LEAR_PARITY_FIXTURE")
