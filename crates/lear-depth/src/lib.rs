@@ -9,12 +9,15 @@
 //! - [`render`]: projection → z-buffer → occlusion for one view (§4.2–§4.4).
 //! - [`gt_flow`]: the GT flow and the network's depth input (§4.5).
 //! - [`crop`]: the train / test crops and the principal-point shift (§4.8).
+//! - [`synthetic`]: seeded synthetic point maps for benchmarks.
+//! - [`depth_io`]: colour-mapped PNG and float32 npy depth writers.
 //! - [`densify`]: IP-Basic `sparse_to_dense` (§4.6).
 //! - [`edges`]: the GT edge mask I_ED (§4.6) and the oracle masked depth (§4.7).
 //! - `opencv_filters` (crate-private): OpenCV-equivalent float32 morphology, median and
 //!   bilateral filters used by `densify` (§4.6).
 #![warn(missing_docs)]
 pub mod crop;
+pub mod depth_io;
 pub mod densify;
 pub mod edges;
 pub mod gt_flow;
@@ -23,6 +26,7 @@ pub mod occlusion;
 pub mod pointmap;
 pub mod projection;
 pub mod render;
+pub mod synthetic;
 pub mod zbuffer;
 mod opencv_filters;
 

@@ -48,6 +48,13 @@ struct Cloud {
 /// pixels get depth 0 and index [`NO_POINT`], every other pixel is copied unchanged. `camera`
 /// gives the intrinsics (fx, fy, cx, cy) of the uncropped image the buffer was rendered with;
 /// the image size is the buffer's.
+///
+/// Speed without changing the result: the windows are clipped once per quadrant instead of
+/// testing every neighbour; the best neighbour is found by comparing (c·ŵ)²/|c|² (no square
+/// root or division per neighbour) and its cosine then computed as the kernel does; the scan
+/// stops as soon as the threshold is out of reach. Decisions agree with a direct transcription
+/// of the kernel (tested) up to float rounding in exact near-ties, where the CUDA kernel's own
+/// rounding already differs.
 pub fn occlusion_filter(
     input: &ZBuffer,
     camera: &PinholeCamera,
@@ -78,46 +85,93 @@ pub fn occlusion_filter(
             }
         })
         .collect();
-    let r = params.radius as isize;
+    let r = params.radius;
     let threshold = params.threshold;
-    // Quadrants as (row offsets, col offsets), each inclusive, rows outer, columns ascending.
-    let quadrants = [
-        ((-r, 0), (-r, 0)),
-        ((0, r), (-r, 0)),
-        ((-r, 0), (0, r)),
-        ((0, r), (0, r)),
-    ];
-    let (w, h) = (width as isize, height as isize);
-    let occluded_at = |x: isize, y: isize| -> bool {
-        let v = cloud[(x * w + y) as usize];
+    // Each quadrant maximum is a cosine: at most 1, plus rounding.
+    const MAX_COS: f32 = 1.0 + 1e-5;
+    let occluded_at = |x: usize, y: usize| -> bool {
+        let v = cloud[x * width + y];
         let norm = (v.x * v.x + v.y * v.y + v.z * v.z).sqrt();
         let (wx, wy, wz) = (-v.x / norm, -v.y / norm, -v.z / norm);
+        // Quadrant windows (§4.4) as inclusive row and column ranges, clipped to the image the
+        // way the official "break" clips them: a row outside the image is skipped; a left
+        // window starting left of column 0 is abandoned on every row (the left-border quirk);
+        // a right window is cut at the last column.
+        let rows_up = (x.saturating_sub(r), x);
+        let rows_down = (x, (x + r).min(height - 1));
+        let cols_left = (y >= r).then(|| (y - r, y));
+        let cols_right = Some((y, (y + r).min(width - 1)));
+        let quadrants = [
+            (rows_up, cols_left),
+            (rows_down, cols_left),
+            (rows_up, cols_right),
+            (rows_down, cols_right),
+        ];
+        let cosine = |c: [f32; 3]| {
+            let cn = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
+            (c[0] / cn) * wx + (c[1] / cn) * wy + (c[2] / cn) * wz
+        };
         let mut sum = 0.0f32;
-        for (q, &((i0, i1), (j0, j1))) in quadrants.iter().enumerate() {
-            let mut max_dot = -1.0f32;
-            for i in i0..=i1 {
-                for j in j0..=j1 {
-                    let (xn, yn) = (x + i, y + j);
-                    if xn < 0 || xn >= h || yn < 0 || yn >= w {
-                        break; // the official kernel abandons the rest of this row
-                    }
-                    let k = (xn * w + yn) as usize;
+        for (q, &((r0, r1), cols)) in quadrants.iter().enumerate() {
+            let remaining = (3 - q) as f32 * MAX_COS;
+            let Some((c0, c1)) = cols else {
+                sum += -1.0; // no neighbour: the maximum stays at its initial −1
+                if sum + remaining < threshold {
+                    return false;
+                }
+                continue;
+            };
+            // The neighbour with the largest cosine ĉ·ŵ among those with c·ŵ > 0, found by
+            // comparing (c·ŵ)²/|c|² without a square root or division per neighbour.
+            let (mut best, mut best_dot, mut best_n2) = (None::<[f32; 3]>, 0.0f32, 1.0f32);
+            let mut any = false;
+            for xn in r0..=r1 {
+                let base = xn * width;
+                for yn in c0..=c1 {
+                    let k = base + yn;
                     if depth[k] == 0.0 {
                         continue;
                     }
                     let p = cloud[k];
-                    let (c0, c1, c2) = (p.x - v.x, p.y - v.y, p.z - v.z);
-                    let cn = (c0 * c0 + c1 * c1 + c2 * c2).sqrt();
-                    if cn == 0.0 {
+                    let c = [p.x - v.x, p.y - v.y, p.z - v.z];
+                    let n2 = c[0] * c[0] + c[1] * c[1] + c[2] * c[2];
+                    if n2 == 0.0 {
                         continue; // the pixel itself, or a coincident point
                     }
-                    let dot = (c0 / cn) * wx + (c1 / cn) * wy + (c2 / cn) * wz;
-                    max_dot = max_dot.max(dot);
+                    any = true;
+                    let dot = c[0] * wx + c[1] * wy + c[2] * wz;
+                    if dot > 0.0 && dot * dot * best_n2 > best_dot * best_dot * n2 {
+                        (best, best_dot, best_n2) = (Some(c), dot, n2);
+                    }
                 }
             }
-            sum += max_dot;
-            // Each remaining quadrant adds at most 1 (plus rounding): stop once τ is out of reach.
-            let remaining = (3 - q) as f32 * 1.001;
+            let max_cos = match best {
+                // The official value, computed its way, for the winning neighbour.
+                Some(c) => cosine(c),
+                None if !any => -1.0,
+                None => {
+                    // Every cosine is ≤ 0. Skip the exact value when it cannot matter.
+                    if sum + remaining < threshold {
+                        return false;
+                    }
+                    let mut m = -1.0f32;
+                    for xn in r0..=r1 {
+                        for yn in c0..=c1 {
+                            let k = xn * width + yn;
+                            if depth[k] == 0.0 {
+                                continue;
+                            }
+                            let p = cloud[k];
+                            let c = [p.x - v.x, p.y - v.y, p.z - v.z];
+                            if c[0] * c[0] + c[1] * c[1] + c[2] * c[2] != 0.0 {
+                                m = m.max(cosine(c));
+                            }
+                        }
+                    }
+                    m
+                }
+            };
+            sum += max_cos;
             if sum + remaining < threshold {
                 return false;
             }
@@ -132,7 +186,7 @@ pub fn occlusion_filter(
         .enumerate()
         .for_each(|(x, (depth_row, index_row))| {
             for y in 0..width {
-                if depth[x * width + y] != 0.0 && occluded_at(x as isize, y as isize) {
+                if depth[x * width + y] != 0.0 && occluded_at(x, y) {
                     depth_row[y] = 0.0;
                     index_row[y] = NO_POINT;
                 }

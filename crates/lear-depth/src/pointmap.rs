@@ -463,23 +463,23 @@ pub fn write_pcd_binary(
             }
         }
     }
-    write_atomically(path, &buf)
-}
-
-/// Writes `bytes` to a temporary file beside `path`, then renames it over `path`.
-pub(crate) fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), PointMapError> {
-    let err = |source: std::io::Error| PointMapError::Write {
+    write_atomically(path, &buf).map_err(|source| PointMapError::Write {
         path: path.into(),
         source,
-    };
+    })
+}
+
+/// Writes `bytes` to a temporary file beside `path`, then renames it over `path`, so a killed
+/// run never leaves a half-written file.
+pub(crate) fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
-    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(err)?;
-    tmp.write_all(bytes).map_err(err)?;
-    tmp.flush().map_err(err)?;
-    tmp.persist(path).map_err(|e| err(e.error))?;
+    let mut tmp = tempfile::NamedTempFile::new_in(dir)?;
+    tmp.write_all(bytes)?;
+    tmp.flush()?;
+    tmp.persist(path).map_err(|e| e.error)?;
     Ok(())
 }
 
