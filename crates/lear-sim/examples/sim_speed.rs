@@ -1,10 +1,11 @@
-//! Times the simulator without writing files: `cargo run --release -p lear-sim --example
-//! sim_speed -- indoor 10 1280 720` (preset, seconds, width, height). Prints frames, events and
-//! the wall time of each stage.
+//! Times the simulator: `cargo run --release -p lear-sim --example sim_speed -- indoor 10 1280 720
+//! [OUT_DIR]` (preset, seconds, width, height). Prints the per-frame cost of each stage (render,
+//! log, ESIM), then runs the whole sequence; with OUT_DIR it also writes the M3ED files there
+//! (as `lear simulate` does), otherwise it only counts the events.
 
 use std::time::Instant;
 
-use lear_sim::{Esim, EventSink, RenderOptions, Renderer, Rig, Scene, SimConfig, SimEvent, Trajectory, World, log_frame, preset, simulate};
+use lear_sim::{Esim, EventSink, M3edWriter, RenderOptions, Renderer, Rig, Scene, SimConfig, SimEvent, Trajectory, World, log_frame, preset, simulate};
 use rand::SeedableRng;
 
 /// Times 50 frames of each stage alone: render, log, ESIM.
@@ -55,15 +56,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let config = SimConfig { seconds, width, height, ..SimConfig::default() };
     stage_times(&scene, &config);
     let start = Instant::now();
-    let mut sink = Count(0);
     let mut last_tenth = 0;
-    let seq = simulate(&scene, &config, &mut sink, &mut |f| {
+    let mut progress = |f: f64| {
         let tenth = (f * 10.0) as i32;
         if tenth > last_tenth {
             last_tenth = tenth;
             eprintln!("{:>5.1} s  {:>3.0} %", start.elapsed().as_secs_f64(), f * 100.0);
         }
-    })?;
+    };
+    let seq = match args.get(5) {
+        Some(dir) => {
+            let mut writer = M3edWriter::create(std::path::Path::new(dir), &format!("sim_{name}_0"), "sim_speed")?;
+            let seq = simulate(&scene, &config, &mut writer, &mut progress)?;
+            writer.finish(&seq)?;
+            seq
+        }
+        None => simulate(&scene, &config, &mut Count(0), &mut progress)?,
+    };
     println!(
         "{name} {seconds} s at {width}x{height}: {} frames, {} events ({:.2} Mev/s), {} map points, {:.1} s wall on {} threads",
         seq.frame_count,

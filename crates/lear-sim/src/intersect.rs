@@ -145,6 +145,24 @@ impl World {
         best
     }
 
+    /// Nearest hit over candidates `(z_min, id)` sorted by `z_min`, a lower bound on the camera
+    /// depth of any point of body `id`. The ray's parameter s is at least its depth (a unit ray
+    /// has d.z ≤ 1), so once the best hit is nearer than the next candidate's `z_min` no later
+    /// candidate can win and the search stops.
+    pub fn cast_sorted(&self, candidates: &[(f64, u32)], o: &Point3<f64>, d: &Vector3<f64>, s_min: f64) -> Option<Hit> {
+        let mut best: Option<Hit> = None;
+        for &(z_min, id) in candidates {
+            let s_max = best.as_ref().map_or(f64::INFINITY, |h| h.s);
+            if s_max <= z_min {
+                break;
+            }
+            if let Some(h) = self.bodies[id as usize].intersect(id, o, d, s_min, s_max) {
+                best = Some(h);
+            }
+        }
+        best
+    }
+
     /// Shaded intensity of a hit: albedo (box-filtered over footprint `w` m) times the
     /// Lambert + ambient term, in [0, 1].
     pub fn shade(&self, hit: &Hit, w: f64) -> f64 {

@@ -98,7 +98,7 @@ impl Renderer {
                     let d_cam = &self.rays_cam[row * w + col];
                     let d = rotation * d_cam;
                     let ids = &tiles[(row / TILE) * tiles_x + col / TILE];
-                    match world.cast_among(ids.iter().copied(), &origin, &d, NEAR_M) {
+                    match world.cast_sorted(ids, &origin, &d, NEAR_M) {
                         Some(hit) => {
                             let footprint = hit.s * d_cam.z / (cam.fx * hit.cos_incidence.max(0.1));
                             irow[col] = world.shade(&hit, footprint) as f32;
@@ -130,7 +130,7 @@ impl Renderer {
                             let v = row as f64 + (i as f64 + 0.5) / n as f64;
                             let d_cam = ray_through(cam, u, v);
                             let d = rotation * d_cam;
-                            sum += match world.cast_among(ids.iter().copied(), &origin, &d, NEAR_M) {
+                            sum += match world.cast_sorted(ids, &origin, &d, NEAR_M) {
                                 Some(hit) => {
                                     let footprint = hit.s * d_cam.z / (cam.fx * n as f64 * hit.cos_incidence.max(0.1));
                                     world.shade(&hit, footprint)
@@ -148,7 +148,7 @@ impl Renderer {
 
     /// For every tile, the bodies that may be hit by a ray through it: infinite planes, and bodies
     /// whose hull, clipped to the near plane, projects onto the tile (with a pixel's margin).
-    fn tile_candidates(&self, world: &World, world_from_cam: &Isometry3<f64>) -> Vec<Vec<u32>> {
+    fn tile_candidates(&self, world: &World, world_from_cam: &Isometry3<f64>) -> Vec<Vec<(f64, u32)>> {
         let cam = &self.camera;
         let (tiles_x, tiles_y) = (cam.width.div_ceil(TILE), cam.height.div_ceil(TILE));
         let mut tiles = vec![Vec::new(); tiles_x * tiles_y];
@@ -156,9 +156,13 @@ impl Renderer {
         let full = [0.0, cam.width as f64, 0.0, cam.height as f64];
         for (id, body) in world.bodies.iter().enumerate() {
             let id = id as u32;
-            let rect = match &body.hull {
-                None => Some(full),
-                Some(hull) => screen_bounds(cam, &hull.iter().map(|p| cam_from_world * p).collect::<Vec<_>>()),
+            let (rect, z_min) = match &body.hull {
+                None => (Some(full), f64::NEG_INFINITY),
+                Some(hull) => {
+                    let corners: Vec<Point3<f64>> = hull.iter().map(|p| cam_from_world * p).collect();
+                    let z_min = corners.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
+                    (screen_bounds(cam, &corners), z_min)
+                }
             };
             let Some([u0, u1, v0, v1]) = rect else { continue };
             let tile_range = |a: f64, b: f64, n: usize| {
@@ -168,9 +172,13 @@ impl Renderer {
             };
             for ty in tile_range(v0, v1, tiles_y) {
                 for tx in tile_range(u0, u1, tiles_x) {
-                    tiles[ty * tiles_x + tx].push(id);
+                    tiles[ty * tiles_x + tx].push((z_min, id));
                 }
             }
+        }
+        // Nearest-first, for the early exit of `World::cast_sorted`; ties keep scene order.
+        for list in &mut tiles {
+            list.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         }
         tiles
     }
