@@ -11,7 +11,10 @@ use clap::{Parser, Subcommand};
 mod bench;
 // Subcommand modules (one line each, alphabetical).
 mod bench_net;
+mod depth;
+mod events;
 mod net;
+mod pnp;
 mod simulate;
 
 #[derive(Parser)]
@@ -30,8 +33,15 @@ enum Command {
     #[command(subcommand)]
     Bench(bench::BenchCommand),
     // Subcommand variants (one per module).
+    /// Render a point map into a z-buffered depth image (PNG, optional float32 npy).
+    Depth(depth::DepthArgs),
+    /// Event-stream tools: STC/Trail filtering, event frames.
+    #[command(subcommand)]
+    Events(events::EventsCommand),
     /// Import an official PyTorch checkpoint (EVLoc) into a lear model file.
     Import(net::ImportArgs),
+    /// Solve the PnP anchor problems and write the harness's results CSV (pnp.md §5).
+    Pnp(pnp::PnpArgs),
     /// Simulate a synthetic sequence (events, LiDAR map, GT poses) in the M3ED layout.
     Simulate(simulate::SimulateArgs),
 }
@@ -46,7 +56,10 @@ fn main() -> anyhow::Result<()> {
     match cli.command {
         Command::Bench(cmd) => bench::run(cmd),
         // Subcommand dispatch (one arm per module).
+        Command::Depth(args) => depth::run(args),
+        Command::Events(cmd) => events::run(cmd),
         Command::Import(args) => net::run_import(args),
+        Command::Pnp(args) => pnp::run(args),
         Command::Simulate(args) => simulate::run(args),
     }
 }
