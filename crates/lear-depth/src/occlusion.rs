@@ -36,25 +36,16 @@ impl Default for OcclusionParams {
     }
 }
 
-/// Back-projected pixel: ((col − cx)·d/fx, (row − cy)·d/fy, d), in f32 as in the CUDA kernel.
-#[derive(Clone, Copy, Default)]
-struct Cloud {
-    x: f32,
-    y: f32,
-    z: f32,
-}
-
 /// Applies the occlusion filter to a z-buffer (§4.4) and returns the filtered copy: occluded
 /// pixels get depth 0 and index [`NO_POINT`], every other pixel is copied unchanged. `camera`
 /// gives the intrinsics (fx, fy, cx, cy) of the uncropped image the buffer was rendered with;
 /// the image size is the buffer's.
 ///
-/// Speed without changing the result: the windows are clipped once per quadrant instead of
-/// testing every neighbour; the best neighbour is found by comparing (c·ŵ)²/|c|² (no square
-/// root or division per neighbour) and its cosine then computed as the kernel does; the scan
-/// stops as soon as the threshold is out of reach. Decisions agree with a direct transcription
-/// of the kernel (tested) up to float rounding in exact near-ties, where the CUDA kernel's own
-/// rounding already differs.
+/// Speed without changing the decisions: the windows are clipped once per quadrant instead of
+/// testing every neighbour; the quadrant maximum is taken over the signed squared cosine
+/// (one division, no square root, no branch per neighbour); the scan stops once the threshold
+/// is out of reach. Decisions agree with a direct transcription of the kernel (tested) up to
+/// float rounding in exact near-ties, where the CUDA kernel's own rounding already differs.
 pub fn occlusion_filter(
     input: &ZBuffer,
     camera: &PinholeCamera,
@@ -72,31 +63,49 @@ pub fn occlusion_filter(
         camera.cy as f32,
     );
     let depth = &input.depth.data;
-    // Back-project every pixel once; neighbours read these.
-    let cloud: Vec<Cloud> = depth
-        .par_iter()
+    // Back-project every pixel once, structure of arrays so a window row is contiguous. Empty
+    // pixels get NaN coordinates: every quantity computed from them is NaN, and `f32::max`
+    // ignores NaN, which skips them without a branch (as the kernel's `depth == 0` test does).
+    let n = depth.len();
+    let (mut px, mut py, mut pz) = (vec![0f32; n], vec![0f32; n], vec![0f32; n]);
+    px.par_chunks_mut(width)
+        .zip(py.par_chunks_mut(width))
+        .zip(pz.par_chunks_mut(width))
         .enumerate()
-        .map(|(k, &d)| {
-            let (row, col) = ((k / width) as f32, (k % width) as f32);
-            Cloud {
-                x: (col - cx) * d / fx,
-                y: (row - cy) * d / fy,
-                z: d,
+        .for_each(|(row, ((xs, ys), zs))| {
+            for col in 0..width {
+                let d = depth[row * width + col];
+                let d = if d == 0.0 { f32::NAN } else { d };
+                xs[col] = (col as f32 - cx) * d / fx;
+                ys[col] = (row as f32 - cy) * d / fy;
+                zs[col] = d;
             }
-        })
-        .collect();
+        });
     let r = params.radius;
     let threshold = params.threshold;
-    // Each quadrant maximum is a cosine: at most 1, plus rounding.
-    const MAX_COS: f32 = 1.0 + 1e-5;
     let occluded_at = |x: usize, y: usize| -> bool {
-        let v = cloud[x * width + y];
-        let norm = (v.x * v.x + v.y * v.y + v.z * v.z).sqrt();
-        let (wx, wy, wz) = (-v.x / norm, -v.y / norm, -v.z / norm);
-        // Quadrant windows (§4.4) as inclusive row and column ranges, clipped to the image the
-        // way the official "break" clips them: a row outside the image is skipped; a left
-        // window starting left of column 0 is abandoned on every row (the left-border quirk);
-        // a right window is cut at the last column.
+        let k0 = x * width + y;
+        let (vx, vy, vz) = (px[k0], py[k0], pz[k0]);
+        let norm = (vx * vx + vy * vy + vz * vz).sqrt();
+        let (wx, wy, wz) = (-vx / norm, -vy / norm, -vz / norm);
+        // Signed squared cosine s = (c·ŵ)·|c·ŵ| / |c|², monotone in the cosine, so the
+        // quadrant maximum of s gives the maximum cosine (= sign(s)·√|s|) with one division
+        // and no square root per neighbour. The pixel itself (c = 0) gives 0/0 = NaN: skipped,
+        // as the kernel skips ‖c‖ = 0.
+        let s_row = |xn: usize, c0: usize, c1: usize| -> f32 {
+            let base = xn * width;
+            let mut m = f32::NEG_INFINITY;
+            for k in base + c0..=base + c1 {
+                let (a, b, c) = (px[k] - vx, py[k] - vy, pz[k] - vz);
+                let n2 = a * a + b * b + c * c;
+                let dot = a * wx + b * wy + c * wz;
+                m = m.max(dot * dot.abs() / n2);
+            }
+            m
+        };
+        // Quadrant windows (§4.4) clipped the way the official "break" clips them: a row outside
+        // the image is skipped; a left window starting left of column 0 is abandoned on every
+        // row (the left-border quirk); a right window is cut at the last column.
         let rows_up = (x.saturating_sub(r), x);
         let rows_down = (x, (x + r).min(height - 1));
         let cols_left = (y >= r).then(|| (y - r, y));
@@ -107,72 +116,24 @@ pub fn occlusion_filter(
             (rows_up, cols_right),
             (rows_down, cols_right),
         ];
-        let cosine = |c: [f32; 3]| {
-            let cn = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
-            (c[0] / cn) * wx + (c[1] / cn) * wy + (c[2] / cn) * wz
-        };
         let mut sum = 0.0f32;
         for (q, &((r0, r1), cols)) in quadrants.iter().enumerate() {
-            let remaining = (3 - q) as f32 * MAX_COS;
-            let Some((c0, c1)) = cols else {
-                sum += -1.0; // no neighbour: the maximum stays at its initial −1
-                if sum + remaining < threshold {
-                    return false;
-                }
-                continue;
-            };
-            // The neighbour with the largest cosine ĉ·ŵ among those with c·ŵ > 0, found by
-            // comparing (c·ŵ)²/|c|² without a square root or division per neighbour.
-            let (mut best, mut best_dot, mut best_n2) = (None::<[f32; 3]>, 0.0f32, 1.0f32);
-            let mut any = false;
-            for xn in r0..=r1 {
-                let base = xn * width;
-                for yn in c0..=c1 {
-                    let k = base + yn;
-                    if depth[k] == 0.0 {
-                        continue;
+            let max_cos = match cols {
+                None => -1.0, // no neighbour: the maximum stays at its initial −1
+                Some((c0, c1)) => {
+                    let s = (r0..=r1)
+                        .map(|xn| s_row(xn, c0, c1))
+                        .fold(f32::NEG_INFINITY, f32::max);
+                    if s == f32::NEG_INFINITY {
+                        -1.0
+                    } else {
+                        (s.signum() * s.abs().sqrt()).max(-1.0)
                     }
-                    let p = cloud[k];
-                    let c = [p.x - v.x, p.y - v.y, p.z - v.z];
-                    let n2 = c[0] * c[0] + c[1] * c[1] + c[2] * c[2];
-                    if n2 == 0.0 {
-                        continue; // the pixel itself, or a coincident point
-                    }
-                    any = true;
-                    let dot = c[0] * wx + c[1] * wy + c[2] * wz;
-                    if dot > 0.0 && dot * dot * best_n2 > best_dot * best_dot * n2 {
-                        (best, best_dot, best_n2) = (Some(c), dot, n2);
-                    }
-                }
-            }
-            let max_cos = match best {
-                // The official value, computed its way, for the winning neighbour.
-                Some(c) => cosine(c),
-                None if !any => -1.0,
-                None => {
-                    // Every cosine is ≤ 0. Skip the exact value when it cannot matter.
-                    if sum + remaining < threshold {
-                        return false;
-                    }
-                    let mut m = -1.0f32;
-                    for xn in r0..=r1 {
-                        for yn in c0..=c1 {
-                            let k = xn * width + yn;
-                            if depth[k] == 0.0 {
-                                continue;
-                            }
-                            let p = cloud[k];
-                            let c = [p.x - v.x, p.y - v.y, p.z - v.z];
-                            if c[0] * c[0] + c[1] * c[1] + c[2] * c[2] != 0.0 {
-                                m = m.max(cosine(c));
-                            }
-                        }
-                    }
-                    m
                 }
             };
             sum += max_cos;
-            if sum + remaining < threshold {
+            // Each remaining quadrant adds at most 1 (plus rounding): stop once τ is out of reach.
+            if sum + (3 - q) as f32 * (1.0 + 1e-5) < threshold {
                 return false;
             }
         }
