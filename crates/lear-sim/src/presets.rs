@@ -121,7 +121,7 @@ fn indoor(rng: &mut Pcg64Mcg) -> Scene {
     let (tx, ty) = (rng.random_range(-hx + 1.5..hx - 1.5), rng.random_range(-hy + 1.5..hy - 1.5));
     let yaw = rng.random_range(0.0..90.0);
     p.push(bx([tx, ty, 0.74], [1.4, 0.8, 0.04], yaw, noise(rng, 0.3, 0.5, 0.25)));
-    let (s, c) = (yaw as f64).to_radians().sin_cos();
+    let (s, c) = yaw.to_radians().sin_cos();
     for (dx, dy) in [(-0.62, -0.32), (0.62, -0.32), (-0.62, 0.32), (0.62, 0.32)] {
         let (x, y) = (tx + c * dx - s * dy, ty + s * dx + c * dy);
         p.push(cyl([x, y, 0.0], [0.0, 0.0, 1.0], 0.025, 0.72, uniform(0.25)));

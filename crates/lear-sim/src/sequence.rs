@@ -249,7 +249,7 @@ pub fn simulate(scene: &Scene, config: &SimConfig, sink: &mut dyn EventSink, pro
     let lidar0_from_world = world_from_lidar(ts_us[0]).inverse();
     let mut map = VoxelMap::new(config.lidar.voxel_m);
     for (n, &ts) in ts_us.iter().enumerate() {
-        let points = sweep(&world, &config.lidar, &world_from_lidar, ts, config.seed ^ 0x11DA_5, n as u64);
+        let points = sweep(&world, &config.lidar, &world_from_lidar, ts, config.seed ^ 0x0001_1DA5, n as u64);
         map.insert(to_frame(points, &lidar0_from_world));
         progress(0.8 + 0.2 * (n + 1) as f64 / ts_us.len() as f64);
     }
