@@ -7,6 +7,9 @@ use nalgebra::{Isometry3, Point2, Point3, Translation3, UnitQuaternion, Vector3}
 use crate::camera::Camera;
 use crate::ransac::{AbsolutePose, PnpError, PnpOptions, estimate_absolute_pose};
 
+/// A pixel `(row, col)`.
+pub type Pixel = (usize, usize);
+
 /// Inputs of Flow2Pose, all on the **cropped** image of `height × width` pixels.
 #[derive(Debug, Clone, Copy)]
 pub struct FlowPoseInput<'a> {
@@ -75,8 +78,8 @@ impl FlowPose {
 /// What Flow2Pose produced.
 #[derive(Debug, Clone, PartialEq)]
 pub enum FlowPoseOutcome {
-    /// A pose.
-    Pose(FlowPose),
+    /// A pose (boxed: it is much larger than the other variants).
+    Pose(Box<FlowPose>),
     /// Fewer than 4 matches: LEAR flags the frame and returns [`LEAR_FAILURE_PREDICTION`] (§8.2).
     TooFewMatches {
         /// Matches found.
@@ -117,7 +120,7 @@ pub enum FlowPoseError {
 /// closer source arrives later, sources with depth 0 compete (and win), and a recorded target of
 /// (0, 0) is indistinguishable from "none". Returns (source, target) pixels of the kept sources,
 /// in row-major order: recorded target ≠ (0, 0) and depth > 0.
-pub fn warp_matches(input: &FlowPoseInput) -> Result<Vec<((usize, usize), (usize, usize))>, FlowPoseError> {
+pub fn warp_matches(input: &FlowPoseInput) -> Result<Vec<(Pixel, Pixel)>, FlowPoseError> {
     validate(input)?;
     let (h, w) = (input.height, input.width);
     let hw = h * w;
@@ -180,12 +183,12 @@ pub fn flow_to_pose(input: &FlowPoseInput, options: &PnpOptions) -> Result<FlowP
     match estimate_absolute_pose(&points2d, &points3d, &camera, options) {
         Ok(pnp) => {
             let inlier_pixels = matches.iter().zip(&pnp.inliers).filter(|(_, b)| **b).map(|(m, _)| m.source).collect();
-            Ok(FlowPoseOutcome::Pose(FlowPose {
+            Ok(FlowPoseOutcome::Pose(Box::new(FlowPose {
                 est_from_init: pnp.cam_from_world,
                 inlier_pixels,
                 num_matches: matches.len(),
                 pnp,
-            }))
+            })))
         }
         Err(PnpError::NoPose { num_inliers, .. }) => Ok(FlowPoseOutcome::NoPose { matches: matches.len(), num_inliers }),
         Err(e) => Err(FlowPoseError::Pnp(e)),

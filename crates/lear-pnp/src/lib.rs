@@ -12,6 +12,8 @@
 //! - [`flow_pose`]: LEAR's Flow2Pose: warp, z-test, deprojection, PnP, both outputs (§8).
 //! - [`anchor`]: the anchor harness's `.pnp` problems, manifest and metrics.
 #![warn(missing_docs)]
+// `!(x > 0.0)` is deliberate throughout: it is true for NaN, so bad values are rejected.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod anchor;
 pub mod camera;
@@ -25,7 +27,7 @@ pub mod sampler;
 pub mod score;
 
 pub use camera::Camera;
-pub use flow_pose::{FlowPose, FlowPoseError, FlowPoseInput, FlowPoseOutcome, flow_to_pose};
+pub use flow_pose::{FlowPose, FlowPoseError, FlowPoseInput, FlowPoseOutcome, Pixel, flow_to_pose};
 pub use lm::{LmOptions, LmReport};
 pub use loss::RobustLoss;
 pub use pose::CameraPose;

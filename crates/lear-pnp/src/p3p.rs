@@ -490,10 +490,10 @@ mod tests {
             for k in 1..steps {
                 let ratio = 50.0 * k as f64 / steps as f64;
                 let r = residual(ratio, branch);
-                if let (Some(p), Some(c)) = (prev, r) {
-                    if p.signum() != c.signum() {
-                        count += 1;
-                    }
+                if let (Some(p), Some(c)) = (prev, r)
+                    && p.signum() != c.signum()
+                {
+                    count += 1;
                 }
                 prev = r;
             }
