@@ -32,6 +32,10 @@ pub fn project_points(
     points: &[Point3<f32>],
 ) -> Vec<PixelDepth> {
     let points = &points[..points.len().min(MAX_POINTS)];
+    // The rotation as a matrix: 9 multiply-adds per point instead of a quaternion rotation.
+    let rot = cam_from_b.rotation.to_rotation_matrix();
+    let t = cam_from_b.translation.vector;
+    let (rot, t) = (&rot, &t);
     // Chunks keep the output in point order while running on all cores.
     points
         .par_chunks(16 * 1024)
@@ -39,7 +43,7 @@ pub fn project_points(
         .flat_map_iter(|(chunk, pts)| {
             let base = chunk * 16 * 1024;
             pts.iter().enumerate().filter_map(move |(i, p)| {
-                let p_cam = cam_from_b * Point3::new(p.x as f64, p.y as f64, p.z as f64);
+                let p_cam = rot * Point3::new(p.x as f64, p.y as f64, p.z as f64) + t;
                 camera.project_to_pixel(&p_cam).map(|(px, z)| PixelDepth {
                     row: px.row as u32,
                     col: px.col as u32,

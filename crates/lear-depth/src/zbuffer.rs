@@ -6,8 +6,6 @@
 //! last writer wins, which is a race and not necessarily the nearest point (§11.2 item 4). Here
 //! the index is deterministic: the nearest point wins, and among equal depths the lower index.
 
-use std::sync::atomic::{AtomicU64, Ordering};
-
 use rayon::prelude::*;
 
 use crate::image::{DepthImage, IndexImage, NO_POINT};
@@ -57,26 +55,42 @@ const EMPTY_KEY: u64 = u64::MAX;
 /// Renders the z-buffer of `points` into a `width × height` image (§4.3). Deterministic and
 /// independent of the point order: each pixel gets the smallest depth, and the index of the
 /// point with that depth (ties: lower index). Points outside the image, with depth ≤ 0 or NaN,
-/// or at ≥ 1000 m ([`ZBUFFER_INIT_DEPTH`]) are ignored. Runs on all rayon threads (one atomic
-/// 64-bit minimum per point).
+/// or at ≥ 1000 m ([`ZBUFFER_INIT_DEPTH`]) are ignored. Runs on all rayon threads (one private
+/// buffer per chunk of points, merged by minimum).
 pub fn render_zbuffer(width: usize, height: usize, points: &[PixelDepth]) -> ZBuffer {
-    let keys: Vec<AtomicU64> = (0..width * height)
-        .map(|_| AtomicU64::new(EMPTY_KEY))
-        .collect();
-    points.par_chunks(32 * 1024).for_each(|chunk| {
-        for p in chunk {
+    // Each thread keeps its own key buffer over a chunk of points (plain, not atomic), then
+    // the buffers are merged by minimum: the minimum is order-independent, so the result is
+    // deterministic whatever the split.
+    let threads = rayon::current_num_threads().max(1);
+    let chunk = points.len().div_ceil(threads).max(64 * 1024);
+    let scatter = |pts: &[PixelDepth]| -> Vec<u64> {
+        let mut keys = vec![EMPTY_KEY; width * height];
+        for p in pts {
             let (row, col) = (p.row as usize, p.col as usize);
             let bad_depth = p.depth.is_nan() || p.depth <= 0.0 || p.depth >= ZBUFFER_INIT_DEPTH;
             if row >= height || col >= width || bad_depth {
                 continue;
             }
-            keys[row * width + col].fetch_min(key(p.depth, p.index), Ordering::Relaxed);
+            let slot = &mut keys[row * width + col];
+            *slot = (*slot).min(key(p.depth, p.index));
         }
-    });
+        keys
+    };
+    let keys = if points.len() <= chunk {
+        scatter(points)
+    } else {
+        points
+            .par_chunks(chunk)
+            .map(scatter)
+            .reduce_with(|mut a, b| {
+                a.iter_mut().zip(&b).for_each(|(x, y)| *x = (*x).min(*y));
+                a
+            })
+            .unwrap_or_else(|| vec![EMPTY_KEY; width * height])
+    };
     let (depth, index): (Vec<f32>, Vec<i32>) = keys
         .into_par_iter()
         .map(|k| {
-            let k = k.into_inner();
             if k == EMPTY_KEY {
                 (0.0, NO_POINT)
             } else {
@@ -152,6 +166,29 @@ mod tests {
         assert_eq!(zb, ZBuffer::empty(4, 1));
         assert_eq!(render_zbuffer(0, 0, &points), ZBuffer::empty(0, 0));
         assert_eq!(render_zbuffer(3, 2, &[]), ZBuffer::empty(3, 2));
+    }
+
+    /// The chunked parallel path (more points than one chunk) equals the single-buffer path.
+    #[test]
+    fn parallel_chunks_match_one_buffer() {
+        let n = 300_000u32;
+        // A fixed pseudo-random pattern: many points per pixel, repeated depths for ties.
+        let points: Vec<PixelDepth> = (0..n)
+            .map(|i| {
+                let h = i.wrapping_mul(2_654_435_761);
+                pd(h % 37, (h >> 8) % 53, 1.0 + ((h >> 16) % 50) as f32 * 0.25, (i % 1000) as i32)
+            })
+            .collect();
+        let parallel = render_zbuffer(53, 37, &points);
+        let mut sequential = ZBuffer::empty(53, 37);
+        for p in &points {
+            let k = p.row as usize * 53 + p.col as usize;
+            let (d, i) = (&mut sequential.depth.data[k], &mut sequential.index.data[k]);
+            if *i == NO_POINT || p.depth < *d || (p.depth == *d && p.index < *i) {
+                (*d, *i) = (p.depth, p.index);
+            }
+        }
+        assert_eq!(parallel, sequential);
     }
 
     proptest! {
