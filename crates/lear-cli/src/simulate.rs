@@ -35,7 +35,7 @@ pub struct SimulateArgs {
     /// Event-camera height, px [default: 720].
     #[arg(long)]
     height: Option<usize>,
-    /// Add shot (5 Hz) and leak (0.1 Hz) noise per pixel.
+    /// Add shot (1 Hz) and leak (0.1 Hz) noise per pixel.
     #[arg(long)]
     noise: bool,
     /// TOML file of simulator settings (the keys of `resolved.toml`); flags override it.

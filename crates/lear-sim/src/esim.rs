@@ -51,9 +51,11 @@ impl Default for EsimConfig {
 }
 
 impl EsimConfig {
-    /// The noisy variant (`lear simulate --noise`): v2e's "noisy" rates, 5 Hz shot and 0.1 Hz leak.
+    /// The noisy variant (`lear simulate --noise`): 1 Hz shot noise and v2e's 0.1 Hz leak per
+    /// pixel (v2e's "noisy" preset uses 5 Hz shot noise, which at 100 ms windows marks half of
+    /// all pixels; 1 Hz is closer to an EVK4's background activity in daylight).
     pub fn with_noise(mut self) -> Self {
-        self.shot_noise_hz = 5.0;
+        self.shot_noise_hz = 1.0;
         self.leak_noise_hz = 0.1;
         self
     }
