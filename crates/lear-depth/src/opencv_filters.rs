@@ -30,10 +30,24 @@ enum Morph {
 }
 
 impl Morph {
+    /// The winner of `a` and `b`. Selects rather than f32::max/min (inputs hold no NaN), which
+    /// lower to maxps/minps; equal values keep `a`.
     fn pick(self, a: f32, b: f32) -> f32 {
         match self {
-            Morph::Dilate => a.max(b),
-            Morph::Erode => a.min(b),
+            Morph::Dilate => {
+                if b > a {
+                    b
+                } else {
+                    a
+                }
+            }
+            Morph::Erode => {
+                if b < a {
+                    b
+                } else {
+                    a
+                }
+            }
         }
     }
 }
@@ -89,6 +103,10 @@ pub(crate) fn close(src: &[f32], width: usize, height: usize, kernel: &Kernel) -
 
 fn morph(src: &[f32], width: usize, height: usize, kernel: &Kernel, op: Morph) -> Vec<f32> {
     debug_assert_eq!(src.len(), width * height);
+    debug_assert!(kernel.offsets.contains(&(0, 0)), "the anchor belongs to the kernel");
+    if src.is_empty() {
+        return Vec::new();
+    }
     match kernel.full_rect {
         Some((rows, cols)) => {
             let along_rows = morph_1d(src, width, height, cols / 2, 1, op);
@@ -99,40 +117,56 @@ fn morph(src: &[f32], width: usize, height: usize, kernel: &Kernel, op: Morph) -
 }
 
 /// One separable pass: along a row (`stride` 1) or a column (`stride` = width), over
-/// `[i − radius, i + radius]` clipped to the image.
+/// `[i − radius, i + radius]` clipped to the image. Rows run in parallel.
 fn morph_1d(src: &[f32], width: usize, height: usize, radius: usize, stride: usize, op: Morph) -> Vec<f32> {
     let mut out = vec![0.0; src.len()];
-    for row in 0..height {
-        for col in 0..width {
-            let (pos, len) = if stride == 1 { (col, width) } else { (row, height) };
-            let lo = pos.saturating_sub(radius);
-            let hi = (pos + radius).min(len - 1);
-            let base = row * width + col - pos * stride;
-            let mut acc = src[base + lo * stride];
-            for k in lo + 1..=hi {
-                acc = op.pick(acc, src[base + k * stride]);
+    out.par_chunks_mut(width).enumerate().for_each(|(row, out_row)| {
+        if stride == 1 {
+            let src_row = &src[row * width..][..width];
+            for (col, o) in out_row.iter_mut().enumerate() {
+                let window = &src_row[col.saturating_sub(radius)..=(col + radius).min(width - 1)];
+                *o = window.iter().fold(window[0], |acc, &v| op.pick(acc, v));
             }
-            out[row * width + col] = acc;
+        } else {
+            // Whole rows at a time, so the inner loop is element-wise and vectorises.
+            let (lo, hi) = (row.saturating_sub(radius), (row + radius).min(height - 1));
+            out_row.copy_from_slice(&src[lo * width..][..width]);
+            for k in lo + 1..=hi {
+                pick_into(out_row, &src[k * width..][..width], op);
+            }
         }
-    }
+    });
     out
 }
 
-fn morph_offsets(src: &[f32], width: usize, height: usize, offsets: &[(isize, isize)], op: Morph) -> Vec<f32> {
-    let mut out = vec![0.0; src.len()];
-    let (w, h) = (width as isize, height as isize);
-    for row in 0..h {
-        for col in 0..w {
-            let mut acc = src[(row * w + col) as usize];
-            for &(dr, dc) in offsets {
-                let (r, c) = (row + dr, col + dc);
-                if r >= 0 && r < h && c >= 0 && c < w {
-                    acc = op.pick(acc, src[(r * w + c) as usize]);
-                }
-            }
-            out[(row * w + col) as usize] = acc;
-        }
+/// `acc[j] = op(acc[j], other[j])` for every j.
+fn pick_into(acc: &mut [f32], other: &[f32], op: Morph) {
+    for (a, &b) in acc.iter_mut().zip(other) {
+        *a = op.pick(*a, b);
     }
+}
+
+/// The general case: for each offset, the whole row segment whose shifted pixels are in the
+/// image at once (element-wise, so it vectorises). Rows run in parallel.
+fn morph_offsets(src: &[f32], width: usize, height: usize, offsets: &[(isize, isize)], op: Morph) -> Vec<f32> {
+    let mut out = src.to_vec(); // the anchor (0, 0) is in every kernel used here
+    let (w, h) = (width as isize, height as isize);
+    out.par_chunks_mut(width).enumerate().for_each(|(row, out_row)| {
+        for &(dr, dc) in offsets {
+            let r = row as isize + dr;
+            if r < 0 || r >= h {
+                continue;
+            }
+            // Columns col with 0 ≤ col + dc < w.
+            let (c0, c1) = ((-dc).max(0), (w - dc).min(w));
+            if c0 >= c1 {
+                continue;
+            }
+            let src_row = &src[r as usize * width..][..width];
+            let shifted = &src_row[(c0 + dc) as usize..(c1 + dc) as usize];
+            pick_into(&mut out_row[c0 as usize..c1 as usize], shifted, op);
+        }
+    });
     out
 }
 
