@@ -59,6 +59,13 @@ pub enum EventsProblem {
         /// Row, px.
         y: u16,
     },
+    /// A timestamp beyond the filters' range (|t| > 2^59 µs).
+    TimeRange {
+        /// Index of the event.
+        index: usize,
+        /// The timestamp, µs.
+        t_us: i64,
+    },
     /// A polarity other than 0 or 1.
     Polarity {
         /// Index of the event.
@@ -88,6 +95,9 @@ impl std::fmt::Display for EventsProblem {
                 f,
                 "event {index}: pixel (x {x}, y {y}) px is outside the sensor"
             ),
+            EventsProblem::TimeRange { index, t_us } => {
+                write!(f, "event {index}: field `t` = {t_us} µs is beyond ±2^59 µs")
+            }
             EventsProblem::Polarity { index, p } => {
                 write!(f, "event {index}: field `p` is {p}, expected 0 or 1")
             }

@@ -12,6 +12,8 @@
 //! - [`count`], [`voxel`]: the event-count image and the voxel grid of §6.5.
 //! - [`h5_layout`]: streaming readers and writers of M3ED `<seq>_data.h5` and DSEC `events.h5`.
 //! - [`text_io`]: CSV and npy (`t,x,y,p`) for small files.
+//! - [`synthetic`]: a seeded stream of edge bursts and noise for benchmarks.
+//! - [`throughput`]: the timings behind `lear bench events`.
 //! - [`error`]: [`EventsError`], naming the file and field.
 #![warn(missing_docs)]
 
@@ -22,7 +24,9 @@ pub mod frame;
 pub mod h5_layout;
 pub mod pipeline;
 pub mod stc;
+pub mod synthetic;
 pub mod text_io;
+pub mod throughput;
 pub mod time_surface;
 pub mod trail;
 pub mod voxel;

@@ -2,7 +2,7 @@
 //! chunks with the per-pixel state carried from one chunk to the next.
 
 use crate::array::{Events, EventsProblem, EventsRef};
-use crate::stc::Stc;
+use crate::stc::{MAX_ABS_T_US, Stc};
 use crate::trail::Trail;
 
 /// Counts of one filtering run (accumulated over chunks).
@@ -83,8 +83,9 @@ impl FilterChain {
     }
 
     /// Filters the next chunk, appending the passed events to `out`. Timestamps must not
-    /// decrease, within the chunk and from the previous one: otherwise the error gives the
-    /// event's index in the whole stream, and the events before it have been appended.
+    /// decrease, within the chunk and from the previous one, and must satisfy
+    /// `|t| ≤` [`crate::stc::MAX_ABS_T_US`]: otherwise the error gives the event's index in the
+    /// whole stream, and the events before it have been filtered and appended.
     pub fn filter_into(
         &mut self,
         events: EventsRef<'_>,
@@ -99,50 +100,78 @@ impl FilterChain {
         if lens.iter().any(|&l| l != lens[0]) {
             return Err(EventsProblem::Lengths { lens });
         }
-        let (w, h) = (self.width as usize, self.height as usize);
-        let mut last = self.last_t_us;
-        let mut result = Ok(());
-        for i in 0..events.t.len() {
-            let (t, x, y, p) = (
-                events.t[i],
-                events.x[i] as usize,
-                events.y[i] as usize,
-                events.p[i],
-            );
-            if t < last {
-                result = Err(EventsProblem::Unsorted {
-                    index: self.seen as usize + i,
-                    prev_us: last,
-                    t_us: t,
+        // Validate the time order first (a fast linear scan), then run the branch-free loop on
+        // the valid prefix.
+        let mut prev = self.last_t_us;
+        let mut bad = None;
+        for (i, &t) in events.t.iter().enumerate() {
+            if t < prev || t.unsigned_abs() > MAX_ABS_T_US as u64 {
+                bad = Some(if t < prev {
+                    EventsProblem::Unsorted {
+                        index: self.seen as usize + i,
+                        prev_us: prev,
+                        t_us: t,
+                    }
+                } else {
+                    EventsProblem::TimeRange {
+                        index: self.seen as usize + i,
+                        t_us: t,
+                    }
                 });
-                self.stats.input += i as u64;
-                self.seen += i as u64;
-                self.last_t_us = last;
-                return result;
+                break;
             }
-            last = t;
-            if x >= w || y >= h {
-                self.stats.out_of_range += 1;
-                continue;
-            }
-            let idx = y * w + x;
-            if let Some(stc) = &mut self.stc {
-                if !stc.accept(idx, t, p) {
-                    continue;
-                }
-            }
-            if let Some(trail) = &mut self.trail {
-                if !trail.accept(idx, t, p) {
-                    continue;
-                }
-            }
-            out.push(t, x as u16, y as u16, p);
-            self.stats.output += 1;
+            prev = t;
         }
-        self.stats.input += events.t.len() as u64;
-        self.seen += events.t.len() as u64;
-        self.last_t_us = last;
-        result
+        let valid = match bad {
+            Some(
+                EventsProblem::Unsorted { index, .. } | EventsProblem::TimeRange { index, .. },
+            ) => index - self.seen as usize,
+            _ => events.len(),
+        };
+        let part = events.slice(0..valid);
+        match (&mut self.stc, &mut self.trail) {
+            (Some(stc), Some(trail)) => run(
+                self.width,
+                self.height,
+                part,
+                out,
+                &mut self.stats,
+                Some(stc),
+                Some(trail),
+            ),
+            (Some(stc), None) => run(
+                self.width,
+                self.height,
+                part,
+                out,
+                &mut self.stats,
+                Some(stc),
+                None,
+            ),
+            (None, Some(trail)) => run(
+                self.width,
+                self.height,
+                part,
+                out,
+                &mut self.stats,
+                None,
+                Some(trail),
+            ),
+            (None, None) => run(
+                self.width,
+                self.height,
+                part,
+                out,
+                &mut self.stats,
+                None,
+                None,
+            ),
+        }
+        if let Some(&t) = part.t.last() {
+            self.last_t_us = t;
+        }
+        self.seen += valid as u64;
+        bad.map_or(Ok(()), Err)
     }
 
     /// Filters a whole array from a fresh state (the official tool's per-frame use).
@@ -152,6 +181,90 @@ impl FilterChain {
         self.filter_into(events, &mut out)?;
         Ok(out)
     }
+}
+
+/// How many events ahead the state tables are prefetched.
+const PREFETCH_AHEAD: usize = 16;
+
+/// Hints the CPU to fetch `table[idx]` (a no-op off x86_64).
+#[inline(always)]
+fn prefetch(table: &[u64], idx: usize) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let ptr = table.as_ptr().wrapping_add(idx) as *const i8;
+        // SAFETY: prefetching is a hint without memory access semantics: any address is allowed.
+        unsafe { std::arch::x86_64::_mm_prefetch(ptr, std::arch::x86_64::_MM_HINT_T0) };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (table, idx);
+}
+
+/// The filtering loop, branch-free per event so consecutive cache misses on the state tables
+/// overlap: an out-of-range pixel uses the tables' scratch slot (index `w·h`) and is counted; a
+/// Trail state is only committed for events that STC passed (Trail sees STC's output); every
+/// event is written at the output cursor, which advances only for passed events.
+fn run(
+    width: u32,
+    height: u32,
+    events: EventsRef<'_>,
+    out: &mut Events,
+    stats: &mut FilterStats,
+    mut stc: Option<&mut Stc>,
+    mut trail: Option<&mut Trail>,
+) {
+    let (w, h) = (width as usize, height as usize);
+    let n = events.len();
+    let scratch = w * h;
+    let index = |i: usize| {
+        let (x, y) = (events.x[i] as usize, events.y[i] as usize);
+        if x < w && y < h { y * w + x } else { scratch }
+    };
+    let base = out.len();
+    out.t.resize(base + n, 0);
+    out.x.resize(base + n, 0);
+    out.y.resize(base + n, 0);
+    out.p.resize(base + n, 0);
+    let mut cursor = base;
+    let mut out_of_range = 0u64;
+    for i in 0..n {
+        if i + PREFETCH_AHEAD < n {
+            let ahead = index(i + PREFETCH_AHEAD);
+            if let Some(s) = stc.as_deref() {
+                prefetch(&s.state, ahead);
+            }
+            if let Some(tr) = trail.as_deref() {
+                prefetch(&tr.state, ahead);
+            }
+        }
+        let (t, p) = (events.t[i], events.p[i]);
+        let idx = index(i);
+        let inside = idx != scratch;
+        out_of_range += u64::from(!inside);
+        let mut keep = inside;
+        if let Some(s) = stc.as_deref_mut() {
+            let (new, pass) = s.step(s.state[idx], t, p);
+            s.state[idx] = new;
+            keep &= pass;
+        }
+        if let Some(tr) = trail.as_deref_mut() {
+            let old = tr.state[idx];
+            let (new, pass) = tr.step(old, t, p);
+            tr.state[idx] = if keep { new } else { old };
+            keep &= pass;
+        }
+        out.t[cursor] = t;
+        out.x[cursor] = events.x[i];
+        out.y[cursor] = events.y[i];
+        out.p[cursor] = p;
+        cursor += usize::from(keep);
+    }
+    out.t.truncate(cursor);
+    out.x.truncate(cursor);
+    out.y.truncate(cursor);
+    out.p.truncate(cursor);
+    stats.input += n as u64;
+    stats.output += (cursor - base) as u64;
+    stats.out_of_range += out_of_range;
 }
 
 #[cfg(test)]

@@ -12,16 +12,20 @@
 //! low bits, so its `dt` is off by up to 3 µs; near the threshold (within 4 µs) or across a u32
 //! wrap it can decide differently from this i64 implementation.
 
-/// "Very old": the first `dt` at a pixel is larger than any threshold.
-pub(crate) const NEVER_US: i64 = i64::MIN / 2;
+/// "Very old": the first `dt` at a pixel is larger than any threshold. Timestamps must satisfy
+/// `|t| < 2^59 µs` (about 18 000 years; checked by [`crate::FilterChain`]) so that the packed
+/// state below cannot overflow.
+pub(crate) const NEVER_US: i64 = -(1 << 59);
+/// Largest |t| the packed per-pixel states hold, µs.
+pub const MAX_ABS_T_US: i64 = (1 << 59) - 1;
 /// `last_p` of a pixel that has seen no event (only without the SDK initial-state quirk).
-pub(crate) const NO_POLARITY: u8 = 2;
+pub(crate) const NO_POLARITY: u64 = 2;
 
-#[derive(Clone, Copy)]
-struct Pixel {
-    last_t: i64,
-    last_p: u8,
-    armed: bool,
+/// Packs a pixel's state into 8 bytes, `t << 3 | armed << 2 | last_p`, halving the memory
+/// traffic of a 16-byte struct (the filters are bound by random access to this table).
+#[inline(always)]
+fn pack(last_t: i64, armed: bool, last_p: u64) -> u64 {
+    ((last_t << 3) as u64) | (u64::from(armed) << 2) | last_p
 }
 
 /// The STC filter with its per-pixel state; feed events in time order, chunk after chunk.
@@ -32,7 +36,8 @@ pub struct Stc {
     threshold_us: i64,
     cut_trail: bool,
     sdk_initial_state: bool,
-    state: Vec<Pixel>,
+    /// One packed state per pixel, plus a scratch slot at the end for out-of-range events.
+    pub(crate) state: Vec<u64>,
 }
 
 impl Stc {
@@ -65,21 +70,13 @@ impl Stc {
     /// Forgets all per-pixel state (the official tool starts fresh for every frame).
     pub fn reset(&mut self) {
         let init = if self.sdk_initial_state {
-            Pixel {
-                last_t: NEVER_US,
-                last_p: 0,
-                armed: !self.cut_trail,
-            }
+            pack(NEVER_US, !self.cut_trail, 0)
         } else {
-            Pixel {
-                last_t: NEVER_US,
-                last_p: NO_POLARITY,
-                armed: false,
-            }
+            pack(NEVER_US, false, NO_POLARITY)
         };
         self.state.clear();
         self.state
-            .resize(self.width as usize * self.height as usize, init);
+            .resize(self.width as usize * self.height as usize + 1, init);
     }
 
     /// Sensor width, px.
@@ -92,29 +89,28 @@ impl Stc {
         self.height
     }
 
-    /// Decides one event at pixel index `idx = y·width + x` (the caller checked the bounds)
-    /// and updates that pixel's state. Events must come in time order.
+    /// The new packed state and the decision for an event (t, p) at a pixel in state `s`.
+    /// Branch-free, so that the CPU overlaps the cache misses of consecutive events.
+    #[inline(always)]
+    pub(crate) fn step(&self, s: u64, t_us: i64, p: u8) -> (u64, bool) {
+        let last_t = (s as i64) >> 3;
+        let armed = (s >> 2) & 1 == 1;
+        let same = (s & 3) == u64::from(p);
+        let pass = same & armed & (t_us - last_t <= self.threshold_us);
+        // Same polarity: stay armed unless cut-trail just fired; a change arms the pixel.
+        // Either way last_p becomes p.
+        let new_armed = !same | (armed & !(pass & self.cut_trail));
+        (pack(t_us, new_armed, u64::from(p)), pass)
+    }
+
+    /// Decides one event at pixel index `idx = y·width + x` (the caller checked the bounds and
+    /// that `|t| ≤` [`MAX_ABS_T_US`]) and updates that pixel's state. Events must come in
+    /// time order.
     #[inline(always)]
     pub fn accept(&mut self, idx: usize, t_us: i64, p: u8) -> bool {
-        let threshold = self.threshold_us;
-        let cut = self.cut_trail;
-        let px = &mut self.state[idx];
-        let dt = t_us.saturating_sub(px.last_t);
-        px.last_t = t_us;
-        if p == px.last_p {
-            if px.armed && dt <= threshold {
-                if cut {
-                    px.armed = false;
-                }
-                true
-            } else {
-                false
-            }
-        } else {
-            px.armed = true;
-            px.last_p = p;
-            false
-        }
+        let (s, pass) = self.step(self.state[idx], t_us, p);
+        self.state[idx] = s;
+        pass
     }
 }
 

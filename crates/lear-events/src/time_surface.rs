@@ -45,12 +45,12 @@ pub fn deblurred(events: EventsRef<'_>, width: usize, height: usize) -> Frame {
             (col + DEBLUR_RADIUS + 1).min(width),
         );
         for r in r0..r1 {
+            // Branch-free (selects), so the compiler vectorises the exact f64 division.
             for v in &mut img[r * width + c0..r * width + c1] {
-                if *v > 0.0 {
-                    let vf = f64::from(*v);
-                    let new = (vf - (tf - vf) / DEBLUR_DIVISOR) as f32;
-                    *v = if new < 0.0 { 0.0 } else { new };
-                }
+                let vf = f64::from(*v);
+                let new = (vf - (tf - vf) / DEBLUR_DIVISOR) as f32;
+                let new = if new < 0.0 { 0.0 } else { new };
+                *v = if *v > 0.0 { new } else { *v };
             }
         }
         img[row * width + col] = t as f32;

@@ -13,19 +13,14 @@
 
 use crate::stc::NEVER_US;
 
-#[derive(Clone, Copy)]
-struct Pixel {
-    last_t: i64,
-    last_p: u8,
-}
-
 /// The Trail filter with its per-pixel state; feed events in time order, chunk after chunk.
 #[derive(Clone)]
 pub struct Trail {
     width: u32,
     height: u32,
     threshold_us: i64,
-    state: Vec<Pixel>,
+    /// One packed state per pixel, `last_t << 2 | last_p`, plus a scratch slot at the end.
+    pub(crate) state: Vec<u64>,
 }
 
 impl Trail {
@@ -45,11 +40,8 @@ impl Trail {
     pub fn reset(&mut self) {
         self.state.clear();
         self.state.resize(
-            self.width as usize * self.height as usize,
-            Pixel {
-                last_t: NEVER_US,
-                last_p: 0,
-            },
+            self.width as usize * self.height as usize + 1,
+            (NEVER_US << 2) as u64,
         );
     }
 
@@ -63,18 +55,25 @@ impl Trail {
         self.height
     }
 
-    /// Decides one event at pixel index `idx = y·width + x` (the caller checked the bounds)
-    /// and updates that pixel's state. Events must come in time order.
+    /// The new packed state and the decision for an event (t, p) at a pixel in state `s`,
+    /// branch-free.
+    #[inline(always)]
+    pub(crate) fn step(&self, s: u64, t_us: i64, p: u8) -> (u64, bool) {
+        let last_t = (s as i64) >> 2;
+        let last_p = s & 3;
+        let pass = (u64::from(p) != last_p) | (t_us - last_t >= self.threshold_us);
+        let new_p = if pass { u64::from(p) } else { last_p };
+        ((((t_us << 2) as u64) | new_p), pass)
+    }
+
+    /// Decides one event at pixel index `idx = y·width + x` (the caller checked the bounds and
+    /// `|t| ≤` [`crate::stc::MAX_ABS_T_US`]) and updates that pixel's state. Events must come
+    /// in time order.
     #[inline(always)]
     pub fn accept(&mut self, idx: usize, t_us: i64, p: u8) -> bool {
-        let threshold = self.threshold_us;
-        let px = &mut self.state[idx];
-        let accept = p != px.last_p || t_us.saturating_sub(px.last_t) >= threshold;
-        if accept {
-            px.last_p = p;
-        }
-        px.last_t = t_us;
-        accept
+        let (s, pass) = self.step(self.state[idx], t_us, p);
+        self.state[idx] = s;
+        pass
     }
 }
 
