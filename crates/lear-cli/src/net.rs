@@ -12,9 +12,11 @@ use clap::{Args, ValueEnum};
 pub enum NetArch {
     /// EVLoc, the baseline `Backbone_Event` (lear-reference.md §2.2).
     Evloc,
+    /// LEAR, `Backbone_Edge_FF` (lear-reference.md §2.3).
+    Lear,
 }
 
-/// `lear import OFFICIAL.pth --arch evloc --out MODEL`.
+/// `lear import OFFICIAL.pth --arch evloc|lear --out MODEL`.
 #[derive(Debug, Args)]
 pub struct ImportArgs {
     /// The official checkpoint (`.pth`, a DataParallel state dict as LEAR's main.py saves it).
@@ -44,6 +46,18 @@ pub fn run_import(args: ImportArgs) -> anyhow::Result<()> {
             let (model, report) = lear_net::import::import_evloc(&args.checkpoint, &device)
                 .with_context(|| format!("importing {}", args.checkpoint.display()))?;
             lear_net::save_evloc(&model, &args.out).with_context(|| format!("writing {}", args.out.display()))?;
+            tracing::info!(
+                applied = report.applied,
+                ignored = report.ignored.len(),
+                "imported {} into {}",
+                args.checkpoint.display(),
+                args.out.display()
+            );
+        }
+        NetArch::Lear => {
+            let (model, report) = lear_net::import_lear(&args.checkpoint, &device)
+                .with_context(|| format!("importing {}", args.checkpoint.display()))?;
+            lear_net::save_lear(&model, &args.out).with_context(|| format!("writing {}", args.out.display()))?;
             tracing::info!(
                 applied = report.applied,
                 ignored = report.ignored.len(),

@@ -176,7 +176,7 @@ mod tests {
         // lear-reference.md §2.10: HEAD `Backbone_Edge` (concat) 21,029,995. Direct Mask = HED
         // (14,713,536 + 1,483) + EVLoc (6,308,704). burn also counts cnet's BatchNorm running
         // mean and variance (2 × 1,440).
-        let device = Device::flex();
+        let device = crate::test_device();
         let bn_running = 2 * 1_440;
         let concat = BackboneEdge::new(&NetConfig::default(), EdgeGuidance::Concat, &device).unwrap();
         assert_eq!(concat.num_params(), 21_029_995 + bn_running);
@@ -186,7 +186,7 @@ mod tests {
 
     #[test]
     fn direct_mask_normalises_the_masked_depth_to_the_unit_range() {
-        let device = Device::flex();
+        let device = crate::test_device();
         let model = BackboneEdge::new(&NetConfig::tiny(), EdgeGuidance::DirectMask, &device).unwrap();
         let depth = Tensor::<4>::random([2, 1, 32, 32], Distribution::Uniform(0.0, 1.0), &device);
         let (guided, p) = model.guide(depth);
@@ -199,7 +199,7 @@ mod tests {
 
     #[test]
     fn concat_feeds_depth_and_edge_map_and_runs() {
-        let device = Device::flex();
+        let device = crate::test_device();
         let model = BackboneEdge::new(&NetConfig::tiny(), EdgeGuidance::Concat, &device).unwrap();
         let depth = Tensor::<4>::random([1, 1, 32, 40], Distribution::Uniform(0.0, 1.0), &device);
         let event = Tensor::<4>::random([1, 2, 32, 40], Distribution::Uniform(0.0, 1.0), &device);

@@ -286,13 +286,13 @@ mod tests {
     #[test]
     fn decoder_has_the_reference_parameter_count() {
         // §2.10: Decoder_Edge 1,483.
-        let device = Device::flex();
+        let device = crate::test_device();
         assert_eq!(count(&DecoderEdgeConfig::new().init(&device)), 1_483);
     }
 
     #[test]
     fn vgg_stage_keeps_the_official_slot_indices() {
-        let device = Device::flex();
+        let device = crate::test_device();
         let stage = vgg_stage(2, 128, 256, ConvInit::KaimingFanOut, &device);
         let slots: Vec<bool> = stage.iter().map(Option::is_some).collect();
         // nn.Sequential(MaxPool, Conv, ReLU, Conv, ReLU, Conv, ReLU): convs at 1, 3, 5.
@@ -303,7 +303,7 @@ mod tests {
     fn vgg_stages_pool_by_floor_and_have_reference_sizes() {
         // §2.10: layer1 37,568; layer2 221,440; layer3 1,475,328 (stages 4 and 5 are big; their
         // counts are checked through the full model in lear.rs).
-        let device = Device::flex();
+        let device = crate::test_device();
         let init = ConvInit::KaimingFanOut;
         let s1 = vgg_stage(0, 1, 64, init, &device);
         let s2 = vgg_stage(1, 64, 128, init, &device);
@@ -324,7 +324,7 @@ mod tests {
     fn resize_matches_pytorch_half_pixel_bilinear() {
         // torch.nn.functional.interpolate(torch.tensor([[[[0., 1.], [2., 3.]]]]), size=(4, 4),
         // mode="bilinear", align_corners=False)[0, 0, 0] = [0, 0.25, 0.75, 1].
-        let device = Device::flex();
+        let device = crate::test_device();
         let x = Tensor::<4>::from_floats([[[[0.0, 1.0], [2.0, 3.0]]]], &device);
         let y = resize_bilinear(x, [4, 4]);
         let row: Vec<f32> = y.slice(s![0, 0, 0, ..]).into_data().try_into_vec::<f32>().expect("f32 data");
@@ -338,7 +338,7 @@ mod tests {
 
     #[test]
     fn edge_detector_outputs_probabilities_at_input_size() {
-        let device = Device::flex();
+        let device = crate::test_device();
         let detector = EdgeDetectorConfig::new().init(&device);
         let x = Tensor::<4>::ones([1, 1, 32, 48], &device) * 100.0;
         let p = detector.forward(x);

@@ -146,7 +146,7 @@ mod tests {
     #[test]
     fn parameter_counts_match_the_reference() {
         // lear-reference.md §2.10: flow branch 1,060,576; VGG branch 14,713,536; CFF 571,552.
-        let device = Device::flex();
+        let device = crate::test_device();
         let enc = EncoderEdgeFusion::new(&NetConfig::default(), VGG_WIDTHS, &device);
         let flow = enc.flow_layer1.num_params()
             + enc.flow_layer2.num_params()
@@ -176,7 +176,7 @@ mod tests {
     #[test]
     fn resolutions_follow_the_reference_table() {
         // §2.9: flow 1/2, 1/2, 1/4, 1/8, 1/8; edge 1, 1/2, 1/4, 1/8, 1/16 (floor).
-        let device = Device::flex();
+        let device = crate::test_device();
         let config = NetConfig::tiny();
         let enc = EncoderEdgeFusion::new(&config, [4, 6, 8, 10, 12], &device);
         let x = Tensor::<4>::zeros([2, 1, 40, 56], &device);
@@ -194,7 +194,7 @@ mod tests {
     fn fusion_mixes_both_branches() {
         // e1 comes before the first fusion and ignores the flow branch; the post-fusion e2 reads
         // it, so scaling the flow stem's weights must move e2 and leave e1 alone.
-        let device = Device::flex();
+        let device = crate::test_device();
         let config = NetConfig::tiny();
         let enc = EncoderEdgeFusion::new(&config, [4, 6, 8, 10, 12], &device);
         let x = Tensor::<4>::random([1, 1, 32, 32], burn::tensor::Distribution::Uniform(-1.0, 1.0), &device);

@@ -402,7 +402,7 @@ mod tests {
         // lear-reference.md §2.10: Backbone_Edge_FF 27,766,239; enhance_corr_layer 271,188;
         // edge_update_block 5,899,776; Decoder_Edge 1,483. burn's `num_params` also counts the
         // running mean and variance of cnet's 1,440 BatchNorm channels, which §2.10 excludes.
-        let device = Device::flex();
+        let device = crate::test_device();
         let model = BackboneEdgeFF::new(&LearConfig::default(), &device).unwrap();
         let bn_running = 2 * 1_440;
         assert_eq!(model.num_params(), 27_766_239 + bn_running);
@@ -416,7 +416,7 @@ mod tests {
 
     #[test]
     fn rejects_bad_configs_and_inputs() {
-        let device = Device::flex();
+        let device = crate::test_device();
         let err = BackboneEdgeFF::new(&LearConfig::tiny().with_edge_widths([4, 6, 8, 9, 12]), &device).unwrap_err();
         assert!(err.to_string().contains("edge_widths[3]"), "{err}");
         let model = BackboneEdgeFF::new(&LearConfig::tiny(), &device).unwrap();
@@ -430,7 +430,7 @@ mod tests {
 
     #[test]
     fn forward_shapes_edges_and_iterations() {
-        let device = Device::flex();
+        let device = crate::test_device();
         let model = BackboneEdgeFF::new(&LearConfig::tiny(), &device).unwrap();
         let d = Tensor::<4>::random([2, 1, 32, 48], Distribution::Uniform(0.0, 1.0), &device);
         let e = Tensor::<4>::random([2, 2, 32, 48], Distribution::Uniform(0.0, 1.0), &device);
@@ -448,7 +448,7 @@ mod tests {
 
     #[test]
     fn ifr_refreshes_only_the_hidden_half_of_e4() {
-        let device = Device::flex();
+        let device = crate::test_device();
         let model = BackboneEdgeFF::new(&LearConfig::tiny(), &device).unwrap();
         let d = Tensor::<4>::random([1, 1, 32, 32], Distribution::Uniform(0.0, 1.0), &device);
         let e = Tensor::<4>::random([1, 2, 32, 32], Distribution::Uniform(0.0, 1.0), &device);
@@ -465,7 +465,7 @@ mod tests {
 
     #[test]
     fn cff_only_decodes_once_before_the_loop() {
-        let device = Device::flex();
+        let device = crate::test_device();
         let model = BackboneEdgeFF::new(&LearConfig::tiny().with_ifr(false), &device).unwrap();
         assert!(model.edge_update_block.is_none() && model.enhance_corr_layer.is_none());
         let d = Tensor::<4>::random([1, 1, 32, 32], Distribution::Uniform(0.0, 1.0), &device);
@@ -476,7 +476,7 @@ mod tests {
 
     #[test]
     fn save_load_round_trip_keeps_weights_and_config() {
-        let device = Device::flex();
+        let device = crate::test_device();
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("lear.bpk");
         let config = LearConfig::tiny();

@@ -80,7 +80,7 @@ fn formula_model(device: &Device) -> BackboneEdgeFF {
 
 #[test]
 fn formula_weights_match_the_key_list_sums() {
-    let model = formula_model(&Device::flex());
+    let model = formula_model(&common::device());
     check_formula_sums(&model, &evloc_official_key, "state_dict_keys_lear.txt");
 }
 
@@ -99,7 +99,7 @@ fn iteration_tensors(k: usize, state: &LearState, flow8: &Tensor<4>, flow_up: &T
 
 #[test]
 fn lear_matches_the_official_intermediates() {
-    let device = Device::flex();
+    let device = common::device();
     let fx = Fixture::load("lear.safetensors");
     let (h, w, iters) = (fx.meta_usize("H"), fx.meta_usize("W"), fx.meta_usize("iters"));
     let model = formula_model(&device);
@@ -196,7 +196,7 @@ fn importing_a_lear_formula_checkpoint_gives_the_formula_weights() {
     let path = std::env::var_os("LEAR_FORMULA_PTH")
         .map(std::path::PathBuf::from)
         .expect("set LEAR_FORMULA_PTH to a LEAR formula-weights .pth (see this test's doc)");
-    let device = Device::flex();
+    let device = common::device();
     let (imported, report) = import_lear(&path, &device).unwrap_or_else(|e| panic!("{e}"));
     // Of the 275 entries, the 2 × 5 `downsample.1` aliases and the 15 other BatchNorm
     // `num_batches_tracked` counters stay unused.
