@@ -6,6 +6,8 @@ use clap::Subcommand;
 #[derive(Subcommand)]
 pub enum BenchCommand {
     // Benchmark variants (one per module).
+    /// STC, Trail, time surfaces and the voxel grid on 10 M synthetic events (events/s).
+    Events(crate::events::BenchEventsArgs),
     /// Z-buffer + occlusion filter, 640×360, 1 M synthetic points (docs/benchmarks.md, Depth).
     Depth(crate::depth::BenchDepthArgs),
     /// Forward time and peak memory of EVLoc / LEAR (docs/benchmarks.md, Networks).
@@ -16,6 +18,7 @@ pub enum BenchCommand {
 pub fn run(cmd: BenchCommand) -> anyhow::Result<()> {
     match cmd {
         // Benchmark dispatch (one arm per module).
+        BenchCommand::Events(args) => crate::events::run_bench(args),
         BenchCommand::Depth(args) => crate::depth::run_bench(args),
         BenchCommand::Net(args) => crate::bench_net::run(args),
     }
