@@ -8,8 +8,8 @@ use rand_pcg::Pcg64;
 use crate::array::Events;
 
 /// `n` events on a `width × height` sensor over about `duration_us`, from `seed`: 90 % from 24
-/// straight edges moving at 0.2–2 px/ms (each crossing fires a burst of 1–4 events within
-/// ~1.5 ms, ON for a bright leading edge, OFF for a dark one), 10 % uniform noise. Sorted by t.
+/// straight edges moving at 0.2–2 px/ms (each crossing fires a burst of 1–4 events within ~60 µs,
+/// ON for a bright leading edge, OFF for a dark one), 10 % uniform noise. Sorted by t.
 pub fn edge_stream(n: usize, width: u32, height: u32, duration_us: i64, seed: u64) -> Events {
     let mut rng = Pcg64::seed_from_u64(seed);
     struct Edge {
@@ -56,8 +56,7 @@ pub fn edge_stream(n: usize, width: u32, height: u32, duration_us: i64, seed: u6
             (x as u32).min(width - 1) as u16,
             (y as u32).min(height - 1) as u16,
         );
-        // A burst: the first event now, the others in the next ~1.5 ms (emitted in order by
-        // pushing them with the same timestamp jitter kept monotonic).
+        // A burst at one pixel: the first event now, each next one 0–20 µs later (monotonic).
         let burst = rng.random_range(1..5usize);
         let mut tb = t;
         for _ in 0..burst {
