@@ -136,7 +136,7 @@ impl NetConfig {
     /// README "Resolution": H or W < 128 gives NaN, non-multiples of 8 break the 1/8 grid).
     pub fn check_input_size(&self, field: &'static str, height: usize, width: usize) -> Result<(), NetError> {
         let min_size = self.min_input_size();
-        if height % 8 != 0 || width % 8 != 0 || height < min_size || width < min_size {
+        if !height.is_multiple_of(8) || !width.is_multiple_of(8) || height < min_size || width < min_size {
             return Err(NetError::InputSize { field, height, width, min_size, levels: self.corr_levels });
         }
         Ok(())

@@ -91,6 +91,9 @@ pub fn formula_values(key: &str, shape: &[usize]) -> Result<Vec<f32>, NetError> 
     Ok(values)
 }
 
+/// Official state-dict keys with their PyTorch shapes, in a module's order.
+pub type OfficialKeys = Vec<(String, Vec<usize>)>;
+
 /// Fills every float tensor of `model` (parameters and BatchNorm running statistics) with the
 /// formula weights, looked up BY NAME: `official_key` maps a module path in PyTorch naming
 /// (`cnet.norm1.weight`, `update_block.mask.conv1.weight`) to the official state-dict key
@@ -101,7 +104,7 @@ pub fn formula_values(key: &str, shape: &[usize]) -> Result<Vec<f32>, NetError> 
 pub fn apply_formula<M: Module>(
     model: M,
     official_key: &dyn Fn(&str) -> String,
-) -> Result<(M, Vec<(String, Vec<usize>)>), NetError> {
+) -> Result<(M, OfficialKeys), NetError> {
     let mut model = model;
     let snapshots = model.collect(None, Some(Box::new(BurnToPyTorchAdapter)), true);
     let mut tensors = Vec::with_capacity(snapshots.len());

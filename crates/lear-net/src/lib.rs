@@ -18,7 +18,7 @@
 //! - [`formula`]: the parity fixture's formula weights, applied to any module by name.
 //! - [`import`]: official `.pth` import through burn's `PytorchStore` (§2.11 key mapping).
 //! - [`weights`]: our own model files (burnpack + architecture and config metadata).
-//! - [`error`]: [`NetError`].
+//! - [`error`]: the crate's error type, [`NetError`].
 #![warn(missing_docs)]
 
 pub mod ablation;
