@@ -425,6 +425,7 @@ mod tests {
         }
 
         #[test]
+        #[allow(clippy::needless_range_loop)] // indexes four parallel columns
         fn cut_trail_passes_at_most_one_event_per_polarity_run(ev in arb_stream(), sdk in any::<bool>()) {
             let mut chain = FilterChain::new(3, 2, Some(Stc::new(3, 2, 1000, true).with_sdk_initial_state(sdk)), None);
             let out = chain.filter(ev.as_ref()).unwrap();

@@ -73,15 +73,13 @@ pub fn read_csv(path: &Path) -> Result<Events, EventsError> {
                 value: format!("{p} (expected 0 or 1)"),
             });
         }
-        if let Some(&prev) = events.t.last() {
-            if t < prev {
-                return Err(EventsError::Format {
-                    path: path.to_path_buf(),
-                    detail: format!(
-                        "line {lineno}: field `t` goes backwards ({prev} µs then {t} µs)"
-                    ),
-                });
-            }
+        if let Some(&prev) = events.t.last()
+            && t < prev
+        {
+            return Err(EventsError::Format {
+                path: path.to_path_buf(),
+                detail: format!("line {lineno}: field `t` goes backwards ({prev} µs then {t} µs)"),
+            });
         }
         events.push(t, x, y, p as u8);
     }
@@ -180,17 +178,17 @@ pub fn read_npy(path: &Path) -> Result<Events, EventsError> {
             1 => 1,
             _ => return Err(bad(3)),
         };
-        if let Some(&prev) = events.t.last() {
-            if t < prev {
-                return Err(EventsError::Invalid {
-                    path: path.to_path_buf(),
-                    problem: EventsProblem::Unsorted {
-                        index: row,
-                        prev_us: prev,
-                        t_us: t,
-                    },
-                });
-            }
+        if let Some(&prev) = events.t.last()
+            && t < prev
+        {
+            return Err(EventsError::Invalid {
+                path: path.to_path_buf(),
+                problem: EventsProblem::Unsorted {
+                    index: row,
+                    prev_us: prev,
+                    t_us: t,
+                },
+            });
         }
         events.push(t, x, y, p);
     }

@@ -102,6 +102,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::filter_map_bool_then)] // reads as the list of non-zero pixels
     fn deblurred_hand_computed_three_events_with_border_clipping() {
         // 10×8 image. Event A at the top-left corner (x 1, y 0), ON, t = 1000.
         // Event B, ON, t = 1300 at (x 5, y 3): its patch covers rows 0..8 (clipped at the top
