@@ -43,8 +43,8 @@ impl Default for OcclusionParams {
 ///
 /// Speed without changing the decisions: the windows are clipped once per quadrant instead of
 /// testing every neighbour; the quadrant maximum is taken over the signed squared cosine
-/// (one division, no square root, no branch per neighbour); the scan stops once the threshold
-/// is out of reach. Decisions agree with a direct transcription of the kernel (tested) up to
+/// (one division, no square root, no branch per neighbour); the windows are scanned row
+/// distance by row distance and the scan stops as soon as the running maxima reach τ. Decisions agree with a direct transcription of the kernel (tested) up to
 /// float rounding in exact near-ties, where the CUDA kernel's own rounding already differs.
 pub fn occlusion_filter(
     input: &ZBuffer,
@@ -116,28 +116,41 @@ pub fn occlusion_filter(
             (rows_up, cols_right),
             (rows_down, cols_right),
         ];
-        let mut sum = 0.0f32;
-        for (q, &((r0, r1), cols)) in quadrants.iter().enumerate() {
-            let max_cos = match cols {
-                None => -1.0, // no neighbour: the maximum stays at its initial −1
-                Some((c0, c1)) => {
-                    let s = (r0..=r1)
-                        .map(|xn| s_row(xn, c0, c1))
-                        .fold(f32::NEG_INFINITY, f32::max);
-                    if s == f32::NEG_INFINITY {
-                        -1.0
-                    } else {
-                        (s.signum() * s.abs().sqrt()).max(-1.0)
-                    }
+        // Scan the four windows one row distance k = 0..r at a time (rows x ∓ k), keeping each
+        // window's running maximum. The maxima only grow, so as soon as their cosines already
+        // sum to τ the pixel is occluded whatever the remaining rows hold (early accept, exact).
+        let cos_of = |s: f32| {
+            if s == f32::NEG_INFINITY {
+                -1.0
+            } else {
+                (s.signum() * s.abs().sqrt()).max(-1.0)
+            }
+        };
+        // Windows that hold no neighbour stay at −1; reject when τ is out of reach anyway.
+        let open = quadrants.iter().filter(|q| q.1.is_some()).count();
+        if (open as f32) * (1.0 + 1e-5) - ((4 - open) as f32) < threshold {
+            return false;
+        }
+        let mut s_max = [f32::NEG_INFINITY; 4];
+        for k in 0..=r {
+            for (q, &((r0, r1), cols)) in quadrants.iter().enumerate() {
+                let Some((c0, c1)) = cols else { continue };
+                // Up windows walk x, x − 1, …; down windows x, x + 1, …
+                let xn = if q % 2 == 0 {
+                    x.checked_sub(k)
+                } else {
+                    Some(x + k)
+                };
+                if let Some(xn) = xn.filter(|&xn| xn >= r0 && xn <= r1) {
+                    s_max[q] = s_max[q].max(s_row(xn, c0, c1));
                 }
-            };
-            sum += max_cos;
-            // Each remaining quadrant adds at most 1 (plus rounding): stop once τ is out of reach.
-            if sum + (3 - q) as f32 * (1.0 + 1e-5) < threshold {
-                return false;
+            }
+            let sum: f32 = s_max.iter().map(|&s| cos_of(s)).sum();
+            if sum >= threshold {
+                return true;
             }
         }
-        sum >= threshold
+        false
     };
     output
         .depth
