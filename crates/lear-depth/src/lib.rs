@@ -17,8 +17,8 @@
 //!   bilateral filters used by `densify` (§4.6).
 #![warn(missing_docs)]
 pub mod crop;
-pub mod depth_io;
 pub mod densify;
+pub mod depth_io;
 pub mod edges;
 pub mod gt_flow;
 pub mod image;
