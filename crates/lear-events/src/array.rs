@@ -20,6 +20,18 @@ pub struct Events {
     pub p: Vec<Polarity>,
 }
 
+/// Collects `(t µs, x, y, p)` tuples, in the order given (no sorting: [`Events::validate`]
+/// checks the order where it matters).
+impl FromIterator<(i64, u16, u16, Polarity)> for Events {
+    fn from_iter<I: IntoIterator<Item = (i64, u16, u16, Polarity)>>(iter: I) -> Self {
+        let mut events = Events::default();
+        for (t_us, x, y, p) in iter {
+            events.push(t_us, x, y, p);
+        }
+        events
+    }
+}
+
 /// A borrowed run of events (same layout as [`Events`]).
 #[derive(Clone, Copy, Debug)]
 pub struct EventsRef<'a> {

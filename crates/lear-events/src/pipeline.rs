@@ -273,11 +273,7 @@ mod tests {
     use proptest::prelude::*;
 
     fn events(list: &[(i64, u16, u16, u8)]) -> Events {
-        let mut e = Events::default();
-        for &(t, x, y, p) in list {
-            e.push(t, x, y, p);
-        }
-        e
+        list.iter().copied().collect()
     }
 
     #[test]

@@ -21,6 +21,21 @@ impl H5File {
         format!("{}@{name}", object.trim_end_matches('/'))
     }
 
+    /// Deletes attribute `name` of `loc` if it exists, so that a set replaces it (HDF5 refuses
+    /// to create an attribute twice).
+    fn remove_attr_if_present(&self, loc: &hdf5::Location, what: &str, name: &str) -> Result<()> {
+        if loc
+            .attr_names()
+            .map_err(self.op_err(what, "list attributes"))?
+            .iter()
+            .any(|n| n == name)
+        {
+            loc.delete_attr(name)
+                .map_err(self.op_err(what, "replace the attribute"))?;
+        }
+        Ok(())
+    }
+
     /// Sets (replacing) a string attribute.
     pub fn set_attr_str(&self, object: &str, name: &str, value: &str) -> Result<()> {
         let loc = self.location(object)?;
@@ -34,15 +49,7 @@ impl H5File {
                     what: "string",
                     detail: e.to_string(),
                 })?;
-        if loc
-            .attr_names()
-            .map_err(self.op_err(&what, "list attributes"))?
-            .iter()
-            .any(|n| n == name)
-        {
-            loc.delete_attr(name)
-                .map_err(self.op_err(&what, "replace the attribute"))?;
-        }
+        self.remove_attr_if_present(&loc, &what, name)?;
         let attr = loc
             .new_attr::<VarLenUnicode>()
             .create(name)
@@ -55,15 +62,7 @@ impl H5File {
     pub fn set_attr_i64(&self, object: &str, name: &str, value: i64) -> Result<()> {
         let loc = self.location(object)?;
         let what = Self::attr_object(object, name);
-        if loc
-            .attr_names()
-            .map_err(self.op_err(&what, "list attributes"))?
-            .iter()
-            .any(|n| n == name)
-        {
-            loc.delete_attr(name)
-                .map_err(self.op_err(&what, "replace the attribute"))?;
-        }
+        self.remove_attr_if_present(&loc, &what, name)?;
         let attr = loc
             .new_attr::<i64>()
             .create(name)
