@@ -38,7 +38,7 @@ enum Command {
     /// Event-stream tools: STC/Trail filtering, event frames.
     #[command(subcommand)]
     Events(events::EventsCommand),
-    /// Import an official PyTorch checkpoint (EVLoc) into a lear model file.
+    /// Import an official PyTorch checkpoint (EVLoc or LEAR) into a lear model file.
     Import(net::ImportArgs),
     /// Solve the PnP anchor problems and write the harness's results CSV (pnp.md §5).
     Pnp(pnp::PnpArgs),
