@@ -116,18 +116,7 @@ impl BackboneEdge {
     /// `depth` [B, 1, H, W] in [0, ≈1], `event` [B, 2, H, W] in [0, 1]; H, W multiples of 8
     /// and ≥ [`NetConfig::min_input_size`] (else an error).
     pub fn forward(&self, depth: Tensor<4>, event: Tensor<4>, iters: usize, keep_all: bool) -> Result<EdgeGuidedOutput, NetError> {
-        let [b, c, h, w] = depth.dims();
-        if c != 1 {
-            return Err(NetError::InputShape { field: "depth", shape: depth.dims().to_vec(), expected: "[B, 1, H, W]".into() });
-        }
-        if event.dims() != [b, 2, h, w] {
-            return Err(NetError::InputShape {
-                field: "event",
-                shape: event.dims().to_vec(),
-                expected: format!("[{b}, 2, {h}, {w}] (the depth's batch and size)"),
-            });
-        }
-        self.config.check_input_size("depth", h, w)?;
+        self.config.check_depth_event_inputs(&depth, &event)?;
         if iters == 0 {
             return Err(NetError::Config { field: "iters", value: "0".into(), reason: "at least one iteration is needed" });
         }
@@ -139,7 +128,7 @@ impl BackboneEdge {
         let cnet_out = self.cnet.forward(image1);
 
         // The RAFT loop of EVLoc (§2.2).
-        let [_, cc, h8, w8] = cnet_out.dims();
+        let [b, cc, h8, w8] = cnet_out.dims();
         let hidden = self.config.hidden_dim;
         let mut net = tanh(cnet_out.clone().slice([0..b, 0..hidden, 0..h8, 0..w8]));
         let inp = relu(cnet_out.slice([0..b, hidden..cc, 0..h8, 0..w8]));

@@ -1,10 +1,12 @@
 //! One configuration for every width and count of the RAFT-style flow network
-//! (lear-reference.md §2.1, §2.4, §2.5), defaulting to the paper's, plus input validation.
+//! (lear-reference.md §2.1, §2.4, §2.5), defaulting to the paper's, plus input validation
+//! (§2.9) shared by EVLoc, LEAR and the ablations.
 //!
 //! Smaller values give models that train on a CPU; the defaults give exactly the official
 //! EVLoc/LEAR layer shapes, so official checkpoints import only with [`NetConfig::default`].
 
 use burn::config::Config;
+use burn::tensor::Tensor;
 
 use crate::error::NetError;
 
@@ -141,6 +143,24 @@ impl NetConfig {
         }
         Ok(())
     }
+
+    /// Checks the network inputs of every architecture (EVLoc, LEAR, the ablations): `depth`
+    /// [B, 1, H, W] and `event` [B, 2, H, W] with the depth's B, H and W, the size accepted by
+    /// [`Self::check_input_size`].
+    pub fn check_depth_event_inputs(&self, depth: &Tensor<4>, event: &Tensor<4>) -> Result<(), NetError> {
+        let [b, c, h, w] = depth.dims();
+        if c != 1 {
+            return Err(NetError::InputShape { field: "depth", shape: depth.dims().to_vec(), expected: "[B, 1, H, W]".into() });
+        }
+        if event.dims() != [b, 2, h, w] {
+            return Err(NetError::InputShape {
+                field: "event",
+                shape: event.dims().to_vec(),
+                expected: format!("[{b}, 2, {h}, {w}] (the depth's batch and size)"),
+            });
+        }
+        self.check_input_size("depth", h, w)
+    }
 }
 
 #[cfg(test)]
@@ -166,6 +186,22 @@ mod tests {
             let err = c.check_input_size("depth", h, w).unwrap_err().to_string();
             assert!(err.contains("depth") && err.contains("128"), "{err}");
         }
+    }
+
+    #[test]
+    fn depth_event_inputs_need_one_and_two_channels_of_one_size() {
+        let c = NetConfig::default();
+        let device = crate::test_device();
+        let zeros = |shape: [usize; 4]| Tensor::<4>::zeros(shape, &device);
+        assert!(c.check_depth_event_inputs(&zeros([2, 1, 128, 160]), &zeros([2, 2, 128, 160])).is_ok());
+        let err = c.check_depth_event_inputs(&zeros([1, 2, 128, 160]), &zeros([1, 2, 128, 160])).unwrap_err().to_string();
+        assert!(err.contains("`depth`") && err.contains("[B, 1, H, W]"), "{err}");
+        for event in [[1, 1, 128, 160], [2, 2, 128, 160], [1, 2, 136, 160], [1, 2, 128, 168]] {
+            let err = c.check_depth_event_inputs(&zeros([1, 1, 128, 160]), &zeros(event)).unwrap_err().to_string();
+            assert!(err.contains("`event`") && err.contains("[1, 2, 128, 160]"), "{event:?}: {err}");
+        }
+        let err = c.check_depth_event_inputs(&zeros([1, 1, 120, 160]), &zeros([1, 2, 120, 160])).unwrap_err().to_string();
+        assert!(err.contains("120×160"), "{err}");
     }
 
     #[test]

@@ -111,21 +111,9 @@ impl BackboneEvent {
     }
 
     /// Checks the inputs: `depth` [B, 1, H, W], `event` [B, 2, H, W], H and W multiples of 8 and
-    /// at least [`NetConfig::min_input_size`].
+    /// at least [`NetConfig::min_input_size`] ([`NetConfig::check_depth_event_inputs`]).
     pub fn check_inputs(&self, depth: &Tensor<4>, event: &Tensor<4>) -> Result<(), NetError> {
-        let [b, c, h, w] = depth.dims();
-        if c != 1 {
-            return Err(NetError::InputShape { field: "depth", shape: depth.dims().to_vec(), expected: "[B, 1, H, W]".into() });
-        }
-        let [be, ce, he, we] = event.dims();
-        if be != b || ce != 2 || he != h || we != w {
-            return Err(NetError::InputShape {
-                field: "event",
-                shape: event.dims().to_vec(),
-                expected: format!("[{b}, 2, {h}, {w}] (the depth's batch and size)"),
-            });
-        }
-        self.config.check_input_size("depth", h, w)
+        self.config.check_depth_event_inputs(depth, event)
     }
 
     /// Runs the three encoders on `depth` [B, 1, H, W] in [0, ≈1] and `event` [B, 2, H, W] in

@@ -222,20 +222,9 @@ impl BackboneEdgeFF {
     }
 
     /// Checks `depth` [B, 1, H, W] and `event` [B, 2, H, W] (same B, H, W; H, W multiples of 8
-    /// and ≥ [`NetConfig::min_input_size`]).
+    /// and ≥ [`NetConfig::min_input_size`]; [`NetConfig::check_depth_event_inputs`]).
     pub fn check_inputs(&self, depth: &Tensor<4>, event: &Tensor<4>) -> Result<(), NetError> {
-        let [b, c, h, w] = depth.dims();
-        if c != 1 {
-            return Err(NetError::InputShape { field: "depth", shape: depth.dims().to_vec(), expected: "[B, 1, H, W]".into() });
-        }
-        if event.dims() != [b, 2, h, w] {
-            return Err(NetError::InputShape {
-                field: "event",
-                shape: event.dims().to_vec(),
-                expected: format!("[{b}, 2, {h}, {w}] (the depth's batch and size)"),
-            });
-        }
-        self.config.net.check_input_size("depth", h, w)
+        self.config.net.check_depth_event_inputs(depth, event)
     }
 
     /// Runs the encoders on `depth` [B, 1, H, W] in [0, ≈1] and `event` [B, 2, H, W] in [0, 1],
@@ -285,7 +274,7 @@ impl BackboneEdgeFF {
         let coords1 = state.flow.coords1.detach();
         let corr = rec.flow.pyramid.lookup(coords1.clone(), radius);
         let corr_enhanced = match &self.enhance_corr_layer {
-            Some(enhance) => enhance.forward(Tensor::cat(vec![corr.clone(), Self::e4(rec, state.edge_hidden.clone())], 1)),
+            Some(enhance) => crate::conv::forward(enhance, Tensor::cat(vec![corr.clone(), Self::e4(rec, state.edge_hidden.clone())], 1)),
             None => corr.clone(),
         };
         let flow = coords1.clone() - rec.flow.coords0.clone();
