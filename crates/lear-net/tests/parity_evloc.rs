@@ -6,8 +6,8 @@
 mod common;
 
 use burn::tensor::{Device, Tensor};
-use common::{Fixture, check_formula_sums, fixture_path, tensors_by_official_key};
-use lear_net::{BackboneEvent, EVLOC_KEYS, IterState, NetConfig, apply_formula, evloc_official_key, import_pytorch};
+use common::{Fixture, check_formula_sums, check_teacher_forced, fixture_iter_state, fixture_path, tensors_by_official_key};
+use lear_net::{BackboneEvent, EVLOC_KEYS, IterOutput, NetConfig, apply_formula, evloc_official_key, import_pytorch};
 
 /// README "Recommended tolerances", evloc: (tensor, atol free, atol forced).
 const TOLERANCES: &[(&str, f32, f32)] = &[
@@ -83,6 +83,20 @@ fn import_rejects_a_file_that_is_not_a_checkpoint() {
     assert!(err.contains("bogus.pth"), "{err}");
 }
 
+/// The iteration outputs the fixture stores, by name, for iteration `k` of `iters`.
+fn iteration_tensors(k: usize, iters: usize, out: &IterOutput) -> Vec<(String, Tensor<4>)> {
+    let mut named = vec![
+        (format!("coords1_iter{k}"), out.state.coords1.clone()),
+        (format!("flow8_iter{k}"), out.flow8.clone()),
+        (format!("hidden_iter{k}"), out.state.net.clone()),
+        (format!("flow_up_iter{k}"), out.flow_up.clone()),
+    ];
+    if k == iters {
+        named.push(("flow8_final".to_string(), out.flow8.clone()));
+    }
+    named
+}
+
 #[test]
 fn evloc_matches_the_official_intermediates() {
     let device = common::device();
@@ -93,6 +107,7 @@ fn evloc_matches_the_official_intermediates() {
     let event: Tensor<4> = fx.tensor("input_event", &device);
     assert_eq!(depth.dims(), [1, 1, h, w]);
 
+    fx.set_stage("encoder");
     let encoded = model.encode(depth.clone(), event.clone()).unwrap();
     fx.check("f_d", encoded.f_d.clone(), atol(&fx, "f_d", false));
     fx.check("f_ev", encoded.f_ev.clone(), atol(&fx, "f_ev", false));
@@ -100,6 +115,7 @@ fn evloc_matches_the_official_intermediates() {
     let (rec, initial) = model.start(&encoded);
 
     // Free-running: all iterations on our own state.
+    fx.set_stage("free");
     let mut state = initial.clone();
     for k in 1..=iters {
         let out = model.step(&rec, state);
@@ -107,40 +123,27 @@ fn evloc_matches_the_official_intermediates() {
             fx.check("corr_iter1", out.corr.clone(), atol(&fx, "corr_iter1", false));
             fx.check("up_mask_iter1", out.up_mask.clone(), atol(&fx, "up_mask_iter1", false));
         }
-        for (name, t) in [
-            (format!("coords1_iter{k}"), out.state.coords1.clone()),
-            (format!("flow8_iter{k}"), out.flow8.clone()),
-            (format!("hidden_iter{k}"), out.state.net.clone()),
-            (format!("flow_up_iter{k}"), out.flow_up.clone()),
-        ] {
+        for (name, t) in iteration_tensors(k, iters, &out) {
             fx.check(&name, t, atol(&fx, &name, false));
-        }
-        if k == iters {
-            fx.check("flow8_final", out.flow8.clone(), atol(&fx, "flow8_final", false));
         }
         state = out.state;
     }
 
     // Teacher-forced: iteration K restarts from the fixture's state after K − 1.
-    for k in 2..=iters {
-        let forced = IterState {
-            coords1: fx.tensor(&format!("coords1_iter{}", k - 1), &device),
-            net: fx.tensor(&format!("hidden_iter{}", k - 1), &device),
-        };
-        let out = model.step(&rec, forced);
-        for (name, t) in [
-            (format!("coords1_iter{k}"), out.state.coords1.clone()),
-            (format!("flow8_iter{k}"), out.flow8.clone()),
-            (format!("hidden_iter{k}"), out.state.net.clone()),
-            (format!("flow_up_iter{k}"), out.flow_up.clone()),
-        ] {
-            fx.check(&name, t, atol(&fx, &name, true));
-        }
-    }
+    check_teacher_forced(
+        &fx,
+        iters,
+        |k| fixture_iter_state(&fx, k, &device),
+        |state| model.step(&rec, state),
+        |k, out| iteration_tensors(k, iters, out),
+        |name| atol(&fx, name, true),
+    );
 
     // The one-call inference API gives the same result as the step-by-step run.
+    fx.set_stage("forward");
     let out = model.forward(depth, event, iters, true).unwrap();
     assert_eq!(out.flow_up_all.len(), iters);
     fx.check(&format!("flow_up_iter{iters}"), out.flow_up, atol(&fx, &format!("flow_up_iter{iters}"), false));
     fx.check("flow8_final", out.flow8, atol(&fx, "flow8_final", false));
+    fx.assert_all_within_tolerance();
 }

@@ -12,8 +12,8 @@
 mod common;
 
 use burn::tensor::{Device, Tensor};
-use common::{Fixture, check_formula_sums, tensors_by_official_key};
-use lear_net::{BackboneEdgeFF, IterState, LearConfig, LearState, apply_formula, evloc_official_key, import_lear};
+use common::{Fixture, check_formula_sums, check_teacher_forced, fixture_iter_state, tensors_by_official_key};
+use lear_net::{BackboneEdgeFF, LearConfig, LearIterOutput, LearState, apply_formula, evloc_official_key, import_lear};
 
 /// README "Recommended tolerances", lear: (tensor, atol free, atol forced); `None` = no free
 /// tolerance (encoders have no forced one; "chaotic" free rows are not checked free).
@@ -84,16 +84,18 @@ fn formula_weights_match_the_key_list_sums() {
     check_formula_sums(&model, &evloc_official_key, "state_dict_keys_lear.txt");
 }
 
-/// The iteration outputs the fixture stores, by name, for iteration `k`.
-fn iteration_tensors(k: usize, state: &LearState, flow8: &Tensor<4>, flow_up: &Tensor<4>, logit: &Tensor<4>) -> Vec<(String, Tensor<4>)> {
+/// The iteration outputs the fixture stores, by name, for iteration `k` (the edge maps from
+/// the logit, which the fixture stores as well: the probabilities are saturated).
+fn iteration_tensors(k: usize, out: &LearIterOutput) -> Vec<(String, Tensor<4>)> {
+    let logit = out.edge_logit.clone().expect("IFR decodes when asked");
     vec![
-        (format!("coords1_iter{k}"), state.flow.coords1.clone()),
-        (format!("flow8_iter{k}"), flow8.clone()),
-        (format!("hidden_iter{k}"), state.flow.net.clone()),
-        (format!("flow_up_iter{k}"), flow_up.clone()),
-        (format!("edge_hidden_iter{k}"), state.edge_hidden.clone()),
+        (format!("coords1_iter{k}"), out.state.flow.coords1.clone()),
+        (format!("flow8_iter{k}"), out.flow8.clone()),
+        (format!("hidden_iter{k}"), out.state.flow.net.clone()),
+        (format!("flow_up_iter{k}"), out.flow_up.clone()),
+        (format!("edge_hidden_iter{k}"), out.state.edge_hidden.clone()),
         (format!("edge_logit_iter{k}"), logit.clone()),
-        (format!("edge_prob_iter{k}"), burn::tensor::activation::sigmoid(logit.clone())),
+        (format!("edge_prob_iter{k}"), burn::tensor::activation::sigmoid(logit)),
     ]
 }
 
@@ -107,6 +109,7 @@ fn lear_matches_the_official_intermediates() {
     let event: Tensor<4> = fx.tensor("input_event", &device);
     assert_eq!(depth.dims(), [1, 1, h, w]);
 
+    fx.set_stage("encoder");
     let encoded = model.encode(depth.clone(), event.clone()).unwrap();
     for (name, t) in [
         ("f_d", encoded.f_d.clone()),
@@ -128,17 +131,17 @@ fn lear_matches_the_official_intermediates() {
     let (rec, initial) = model.start(&encoded);
 
     // Iteration 1 (forced = free) and the free-running recurrence.
+    fx.set_stage("free");
     let mut state = initial;
     for k in 1..=iters {
         let out = model.step(&rec, state, true);
-        let logit = out.edge_logit.clone().expect("IFR decodes when asked");
         if k == 1 {
             fx.check("corr_iter1", out.corr.clone(), atol_forced(&fx, "corr_iter1"));
             fx.check("corr_enhanced_iter1", out.corr_enhanced.clone(), atol_encoder(&fx, "corr_enhanced_iter1"));
             let warped = out.warped_event.clone().expect("IFR warps");
             fx.check("warped_event_iter1", warped, atol_encoder(&fx, "warped_event_iter1"));
         }
-        for (name, t) in iteration_tensors(k, &out.state, &out.flow8, &out.flow_up, &logit) {
+        for (name, t) in iteration_tensors(k, &out) {
             if k == 1 {
                 fx.check(&name, t, atol_forced(&fx, &name));
             } else if let Some(atol) = atol_free(&name) {
@@ -155,26 +158,24 @@ fn lear_matches_the_official_intermediates() {
 
     // Teacher-forced: iteration K restarts from the fixture's state after K − 1 (coords1, net,
     // h_ED); our own F_D, F_EV, pyramid, inp, e1..e5 and c_ED.
-    for k in 2..=iters {
-        let forced = LearState {
-            flow: IterState {
-                coords1: fx.tensor(&format!("coords1_iter{}", k - 1), &device),
-                net: fx.tensor(&format!("hidden_iter{}", k - 1), &device),
-            },
-            edge_hidden: fx.tensor(&format!("edge_hidden_iter{}", k - 1), &device),
-        };
-        let out = model.step(&rec, forced, true);
-        let logit = out.edge_logit.clone().expect("IFR decodes when asked");
-        for (name, t) in iteration_tensors(k, &out.state, &out.flow8, &out.flow_up, &logit) {
-            fx.check(&name, t, atol_forced(&fx, &name));
-        }
-        if k == iters {
-            fx.check("flow8_final", out.flow8.clone(), atol_forced(&fx, "flow8_final"));
-        }
-    }
+    check_teacher_forced(
+        &fx,
+        iters,
+        |k| LearState { flow: fixture_iter_state(&fx, k, &device), edge_hidden: fx.tensor(&format!("edge_hidden_iter{k}"), &device) },
+        |state| model.step(&rec, state, true),
+        |k, out| {
+            let mut named = iteration_tensors(k, out);
+            if k == iters {
+                named.push(("flow8_final".to_string(), out.flow8.clone()));
+            }
+            named
+        },
+        |name| atol_forced(&fx, name),
+    );
 
     // The one-call inference API returns what the step-by-step run gives: the official
     // test_mode triple (all flows, the last flow, all edge maps).
+    fx.set_stage("forward");
     let out = model.forward(depth, event, iters, true).unwrap();
     assert_eq!((out.flow_up_all.len(), out.edge_prob_all.len()), (iters, iters));
     fx.check("flow_up_iter1", out.flow_up_all[0].clone(), atol_forced(&fx, "flow_up_iter1"));
@@ -183,6 +184,7 @@ fn lear_matches_the_official_intermediates() {
     if let Some(atol) = atol_free(&last) {
         fx.check(&last, out.flow_up, atol);
     }
+    fx.assert_all_within_tolerance();
 }
 
 /// End-to-end import of a LEAR checkpoint written by the official code with the formula

@@ -2,26 +2,34 @@
 //! tensor names, tolerances). Shared by the EVLoc and LEAR parity tests.
 #![allow(dead_code)] // each test binary uses a different subset
 
+use std::cell::RefCell;
 use std::collections::HashMap;
 use std::path::PathBuf;
 
 use burn::module::Module;
 use burn::store::{BurnToPyTorchAdapter, ModuleSnapshot};
 use burn::tensor::{Device, Tensor, TensorData};
+use lear_net::IterState;
 
-/// The device the parity tests run on: Flex by default; LibTorch on the CPU when the crate is
-/// built with `tch` and `LEAR_TEST_DEVICE=tch` (or when Flex is not built at all).
+/// The backend the tests run on, fixed by the crate features (there is no backend type in
+/// burn 0.22's dispatch API; this is the test-side choice): LibTorch on the CPU when lear-net is
+/// built with `tch` (`scripts/build-tch.sh`, `cargo test -p lear-net --no-default-features
+/// --features tch`), Flex otherwise. CPU, so that the parity tolerances, measured against
+/// PyTorch's float32 CPU run, apply unchanged.
+#[cfg(feature = "tch")]
 pub fn device() -> Device {
-    #[cfg(feature = "tch")]
-    if std::env::var("LEAR_TEST_DEVICE").as_deref() == Ok("tch") || cfg!(not(feature = "flex")) {
-        #[allow(deprecated)] // burn-tch is deprecated in 0.22 but is our GPU path
-        return Device::libtorch();
-    }
-    #[cfg(feature = "flex")]
-    return Device::flex();
-    #[cfg(not(feature = "flex"))]
-    unreachable!("lear-net needs the `flex` or the `tch` feature")
+    #[allow(deprecated)] // burn-tch is deprecated in 0.22 but is our LibTorch / CUDA path
+    Device::libtorch()
 }
+
+/// The backend the tests run on: Flex (the default build; see the `tch` variant above).
+#[cfg(not(feature = "tch"))]
+pub fn device() -> Device {
+    Device::flex()
+}
+
+/// The name of [`device`]'s backend, for messages.
+pub const BACKEND: &str = if cfg!(feature = "tch") { "tch (LibTorch CPU)" } else { "flex" };
 
 /// The fixture folder: `$LEAR_PARITY_FIXTURE`, else `shared/fixtures/parity` beside the repository.
 pub fn fixture_dir() -> PathBuf {
@@ -41,12 +49,22 @@ pub fn fixture_path(name: &str) -> PathBuf {
     path
 }
 
-/// The named float32 tensors and the metadata of a fixture `.safetensors` file.
+/// The named float32 tensors and the metadata of a fixture `.safetensors` file, and the
+/// comparisons made against them.
+///
+/// [`Fixture::check`] records a failed comparison and goes on, so that one run prints the
+/// max |diff| of every tensor (the margins are the point of a parity run); the test then fails
+/// in [`Fixture::assert_all_within_tolerance`], listing every failure (or, should a test forget
+/// to call it, when the fixture is dropped).
 pub struct Fixture {
     /// File name, for messages.
     pub name: String,
     tensors: HashMap<String, (Vec<usize>, Vec<f32>)>,
     metadata: HashMap<String, String>,
+    /// What the following checks compare ("free", "forced", …), for the printed lines.
+    stage: RefCell<&'static str>,
+    /// Failed checks not yet reported.
+    failures: RefCell<Vec<String>>,
 }
 
 impl Fixture {
@@ -63,7 +81,7 @@ impl Fixture {
             let values = view.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
             tensors.insert(tname, (view.shape().to_vec(), values));
         }
-        Self { name: name.to_string(), tensors, metadata }
+        Self { name: name.to_string(), tensors, metadata, stage: RefCell::new(""), failures: RefCell::new(Vec::new()) }
     }
 
     /// A metadata value parsed as an integer (e.g. `H`, `W`, `iters`).
@@ -90,8 +108,14 @@ impl Fixture {
         Tensor::from_data(TensorData::new(values.to_vec(), shape.to_vec()), device)
     }
 
-    /// Checks `actual` against the fixture tensor `tensor`: same shape, max |a − b| ≤ atol.
-    /// Returns the max difference (also printed, so `--nocapture` shows the margins).
+    /// Names what the following checks compare (e.g. "free", "forced"), for the printed lines.
+    pub fn set_stage(&self, stage: &'static str) {
+        *self.stage.borrow_mut() = stage;
+    }
+
+    /// Checks `actual` against the fixture tensor `tensor`: same shape (else a panic), and
+    /// max |a − b| ≤ atol (else a recorded failure, see [`Fixture`]). Returns the max difference
+    /// (also printed, so `--nocapture` shows the margins).
     #[track_caller]
     pub fn check<const D: usize>(&self, tensor: &str, actual: Tensor<D>, atol: f32) -> f32 {
         let (shape, expected) = self.raw(tensor);
@@ -105,14 +129,76 @@ impl Fixture {
             }
         }
         let (i, d) = worst;
-        println!("{:<24} max |diff| {:.3e} (atol {:.1e})", tensor, d, atol);
-        assert!(d <= atol, "{}: `{tensor}` element {i}: ours {} vs fixture {} (|diff| {d:e} > atol {atol:e})", self.name, actual[i], expected[i]);
+        let stage = *self.stage.borrow();
+        let ok = d <= atol;
+        println!(
+            "[{BACKEND}] {stage:<7} {tensor:<24} max |diff| {d:.3e} (atol {atol:.1e}){}",
+            if ok { "" } else { "  FAILED" }
+        );
+        if !ok {
+            self.failures.borrow_mut().push(format!(
+                "{stage} `{tensor}` element {i}: ours {} vs fixture {} (|diff| {d:e} > atol {atol:e}) at {}",
+                actual[i],
+                expected[i],
+                std::panic::Location::caller()
+            ));
+        }
         d
+    }
+
+    /// Fails the test if any [`Fixture::check`] so far was out of tolerance, listing them all.
+    #[track_caller]
+    pub fn assert_all_within_tolerance(&self) {
+        let failures = std::mem::take(&mut *self.failures.borrow_mut());
+        assert!(
+            failures.is_empty(),
+            "{} on {BACKEND}: {} tensor(s) out of tolerance:\n  {}",
+            self.name,
+            failures.len(),
+            failures.join("\n  ")
+        );
     }
 
     /// max |x| of a fixture tensor (for blanket relative tolerances).
     pub fn max_abs(&self, tensor: &str) -> f32 {
         self.raw(tensor).1.iter().fold(0.0, |m, v| m.max(v.abs()))
+    }
+}
+
+impl Drop for Fixture {
+    /// A test that forgot [`Fixture::assert_all_within_tolerance`] still fails on a recorded
+    /// failure (not while already unwinding: that would abort).
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            self.assert_all_within_tolerance();
+        }
+    }
+}
+
+/// The fixture's flow state after iteration `k`: `coords1_iter{k}` and `hidden_iter{k}`, the
+/// teacher-forcing input of iteration k + 1 (README "Recommended tolerances").
+pub fn fixture_iter_state(fx: &Fixture, k: usize, device: &Device) -> IterState {
+    IterState { coords1: fx.tensor(&format!("coords1_iter{k}"), device), net: fx.tensor(&format!("hidden_iter{k}"), device) }
+}
+
+/// The README's teacher-forced check: for every iteration K = 2..=`iters`, run iteration K with
+/// `step` from the fixture's state after K − 1 (`state_after(K − 1)`), and check every tensor
+/// `outputs(K, &output)` names against `atol(name)`. (K = 1 is the same forced and free.)
+pub fn check_teacher_forced<S, O>(
+    fx: &Fixture,
+    iters: usize,
+    state_after: impl Fn(usize) -> S,
+    step: impl Fn(S) -> O,
+    outputs: impl Fn(usize, &O) -> Vec<(String, Tensor<4>)>,
+    atol: impl Fn(&str) -> f32,
+) {
+    fx.set_stage("forced");
+    for k in 2..=iters {
+        let out = step(state_after(k - 1));
+        for (name, t) in outputs(k, &out) {
+            let tol = atol(&name);
+            fx.check(&name, t, tol);
+        }
     }
 }
 
