@@ -1,11 +1,12 @@
 //! `lear import`: the authors' PyTorch checkpoints into our model files (lear-net;
 //! lear-reference.md §2.11 key mapping, weights.rs format).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use burn::tensor::Device;
 use clap::{Args, ValueEnum};
+use lear_net::{ImportReport, NetError};
 
 /// Which network a checkpoint holds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -40,32 +41,59 @@ fn cpu_device() -> Device {
 
 /// Runs `lear import`.
 pub fn run_import(args: ImportArgs) -> anyhow::Result<()> {
-    let device = cpu_device();
     match args.arch {
-        NetArch::Evloc => {
-            let (model, report) = lear_net::import::import_evloc(&args.checkpoint, &device)
-                .with_context(|| format!("importing {}", args.checkpoint.display()))?;
-            lear_net::save_evloc(&model, &args.out).with_context(|| format!("writing {}", args.out.display()))?;
-            tracing::info!(
-                applied = report.applied,
-                ignored = report.ignored.len(),
-                "imported {} into {}",
-                args.checkpoint.display(),
-                args.out.display()
-            );
-        }
-        NetArch::Lear => {
-            let (model, report) = lear_net::import_lear(&args.checkpoint, &device)
-                .with_context(|| format!("importing {}", args.checkpoint.display()))?;
-            lear_net::save_lear(&model, &args.out).with_context(|| format!("writing {}", args.out.display()))?;
-            tracing::info!(
-                applied = report.applied,
-                ignored = report.ignored.len(),
-                "imported {} into {}",
-                args.checkpoint.display(),
-                args.out.display()
-            );
-        }
+        NetArch::Evloc => import_and_save(&args, lear_net::import::import_evloc, lear_net::save_evloc),
+        NetArch::Lear => import_and_save(&args, lear_net::import_lear, lear_net::save_lear),
     }
+}
+
+/// Imports `args.checkpoint` with `import` (an architecture's official-checkpoint importer) on
+/// the CPU and writes the model to `args.out` with `save` (the same architecture's writer).
+fn import_and_save<M>(
+    args: &ImportArgs,
+    import: impl FnOnce(&Path, &Device) -> Result<(M, ImportReport), NetError>,
+    save: impl FnOnce(&M, &Path) -> Result<(), NetError>,
+) -> anyhow::Result<()> {
+    let (model, report) =
+        import(&args.checkpoint, &cpu_device()).with_context(|| format!("importing {}", args.checkpoint.display()))?;
+    save(&model, &args.out).with_context(|| format!("writing {}", args.out.display()))?;
+    tracing::info!(
+        applied = report.applied,
+        ignored = report.ignored.len(),
+        "imported {} into {}",
+        args.checkpoint.display(),
+        args.out.display()
+    );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `evloc_formula.pth` of the parity fixture (`LEAR_PARITY_FIXTURE` overrides the folder).
+    fn formula_checkpoint() -> PathBuf {
+        let dir = std::env::var_os("LEAR_PARITY_FIXTURE")
+            .map(PathBuf::from)
+            .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/fixtures/parity")));
+        let path = dir.join("evloc_formula.pth");
+        assert!(path.is_file(), "missing parity fixture {} (set LEAR_PARITY_FIXTURE)", path.display());
+        path
+    }
+
+    #[test]
+    fn each_arch_imports_with_its_own_importer_and_writer() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("evloc.bpk");
+        run_import(ImportArgs { checkpoint: formula_checkpoint(), arch: NetArch::Evloc, out: out.clone() }).unwrap();
+        let model = lear_net::load_evloc(&out, &cpu_device()).unwrap();
+        assert_eq!(model.config, lear_net::NetConfig::default());
+        // The EVLoc checkpoint lacks LEAR's edge branch: the LEAR arm refuses it, naming the file.
+        let lear_out = dir.path().join("lear.bpk");
+        let err = run_import(ImportArgs { checkpoint: formula_checkpoint(), arch: NetArch::Lear, out: lear_out.clone() })
+            .unwrap_err();
+        let message = format!("{err:#}");
+        assert!(message.contains("evloc_formula.pth") && message.contains("not in the file"), "{message}");
+        assert!(!lear_out.exists());
+    }
 }
