@@ -262,6 +262,28 @@ mod tests {
         }
     }
 
+    /// The edge mask of [`boundary_events`] on [`two_planes`], with the near plane's events
+    /// landing in columns `near` and the far plane's in `far`: every edge pixel lies in one of
+    /// the bands, with that plane's depth below the sky; the near band holds at least 2 of its 4 event columns
+    /// per row on average and the far band's single column is hit on at least 2/3 of the rows
+    /// (truncation collisions lose the rest).
+    fn assert_edges_on_bands(edges: &GtEdges, near: std::ops::RangeInclusive<usize>, far: std::ops::RangeInclusive<usize>) {
+        for row in 0..H {
+            let cols = columns_set(&edges.edge_mask, row);
+            assert!(cols.iter().all(|c| near.contains(c) || far.contains(c)), "row {row}: {cols:?}");
+            // Above the surfaces the depth is the densification's spill: not checked.
+            for c in cols.into_iter().filter(|_| row >= SKY_ROWS) {
+                let z = if near.contains(&c) { NEAR_Z } else { FAR_Z };
+                assert!((edges.init_view.depth[(row, c)] - z as f32).abs() < 1e-2, "row {row}, col {c}");
+            }
+        }
+        let rows = H - SKY_ROWS;
+        let near_counts = band_counts(&edges.edge_mask, &near);
+        assert!(near_counts.iter().sum::<usize>() >= 2 * rows, "{near_counts:?}");
+        let far_counts = band_counts(&edges.edge_mask, &far);
+        assert!(far_counts.iter().filter(|&&n| n > 0).count() >= rows * 2 / 3, "{far_counts:?}");
+    }
+
     /// Back-projection at the integer pixel and truncation after re-projection may move a
     /// pixel one column left or one row up (X/Z·fx + cx can come back just below c); two
     /// pixels then share one and a row or column of the band can go empty, as in the official
@@ -270,24 +292,11 @@ mod tests {
     fn edges_at_the_identity_pose_follow_the_events_on_the_surfaces() {
         let edges = gt_edge_mask(&two_planes(), &camera(), &Isometry3::identity(), &boundary_events(), &OcclusionParams::default())
             .expect("valid input");
-        let (near, far) = (29..=33, 44..=45);
+        assert_edges_on_bands(&edges, 29..=33, 44..=45);
         for row in 0..H {
-            let cols = columns_set(&edges.edge_mask, row);
             // Densification reaches at most 11 px into the sky: no depth there, so no edges.
+            let cols = columns_set(&edges.edge_mask, row);
             assert!(row >= SKY_ROWS - 12 || cols.is_empty(), "row {row}: {cols:?}");
-            assert!(cols.iter().all(|c| near.contains(c) || far.contains(c)), "row {row}: {cols:?}");
-        }
-        // 4 event columns per row on the near band, 1 on the far one, less the collisions.
-        let rows = H - SKY_ROWS;
-        let near_counts = band_counts(&edges.edge_mask, &near);
-        assert!(near_counts.iter().sum::<usize>() >= 2 * rows, "{near_counts:?}");
-        let far_counts = band_counts(&edges.edge_mask, &far);
-        assert!(far_counts.iter().filter(|&&n| n > 0).count() >= rows * 2 / 3, "{far_counts:?}");
-        for row in SKY_ROWS..H {
-            for c in columns_set(&edges.edge_mask, row) {
-                let z = if near.contains(&c) { NEAR_Z } else { FAR_Z };
-                assert!((edges.init_view.depth[(row, c)] - z as f32).abs() < 1e-2, "row {row}, col {c}");
-            }
         }
     }
 
@@ -299,22 +308,7 @@ mod tests {
         // may move a pixel one column to the left.
         let edges = gt_edge_mask(&two_planes(), &camera(), &translation(0.2, 0.0, 0.0), &boundary_events(), &OcclusionParams::default())
             .expect("valid input");
-        let (near, far) = (34..=38, 46..=47);
-        for row in 0..H {
-            let cols = columns_set(&edges.edge_mask, row);
-            assert!(cols.iter().all(|c| near.contains(c) || far.contains(c)), "row {row}: {cols:?}");
-        }
-        let rows = H - SKY_ROWS;
-        let near_counts = band_counts(&edges.edge_mask, &near);
-        assert!(near_counts.iter().sum::<usize>() >= 2 * rows, "{near_counts:?}");
-        let far_counts = band_counts(&edges.edge_mask, &far);
-        assert!(far_counts.iter().filter(|&&n| n > 0).count() >= rows * 2 / 3, "{far_counts:?}");
-        for row in SKY_ROWS..H {
-            for c in columns_set(&edges.edge_mask, row) {
-                let z = if near.contains(&c) { NEAR_Z } else { FAR_Z };
-                assert!((edges.init_view.depth[(row, c)] - z as f32).abs() < 1e-2, "row {row}, col {c}");
-            }
-        }
+        assert_edges_on_bands(&edges, 34..=38, 46..=47);
         // The depth discontinuity is no edge by itself: it now lies near column 40 in the
         // initial view, where no event fired, and nothing is marked there.
         assert!((0..H).all(|r| (39..=45).all(|c| !edges.edge_mask[(r, c)])));

@@ -10,12 +10,17 @@
 //! the image ends that row. For the left quadrants the scan starts at column y − r, so pixels
 //! less than r columns from the **left** border lose those quadrants entirely and are never
 //! removed (§11.2 item 13, kept on purpose to match the official ground truth).
+//!
+//! How it is computed (`kernel`): every pixel is back-projected once into a NaN-padded
+//! structure-of-arrays ray image ([`OcclusionScratch`]), then blocks of 8 or 16 neighbouring
+//! pixels of a row are decided together with explicit SIMD (pulp, runtime-dispatched).
 
 use lear_geom::PinholeCamera;
 use rayon::prelude::*;
 
-use crate::image::NO_POINT;
 use crate::zbuffer::ZBuffer;
+
+mod kernel;
 
 /// Parameters of the occlusion filter (`occlusion_kernel`, `occlusion_threshold`).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -36,137 +41,82 @@ impl Default for OcclusionParams {
     }
 }
 
+/// Reusable buffers of [`occlusion_filter_into`]: the back-projected input pixels (§4.4 step 1,
+/// camera frame, metres) as three coordinate planes with a NaN border, so that the filter
+/// allocates nothing when called again on an image of the same size. Start with
+/// `OcclusionScratch::default()`; the contents between calls carry no meaning.
+#[derive(Clone, Debug, Default)]
+pub struct OcclusionScratch {
+    rays: kernel::RayImage,
+}
+
 /// Applies the occlusion filter to a z-buffer (§4.4) and returns the filtered copy: occluded
-/// pixels get depth 0 and index [`NO_POINT`], every other pixel is copied unchanged. `camera`
-/// gives the intrinsics (fx, fy, cx, cy) of the uncropped image the buffer was rendered with;
-/// the image size is the buffer's.
+/// pixels get depth 0 and index [`NO_POINT`](crate::NO_POINT), every other pixel is copied
+/// unchanged. `camera` gives the intrinsics (fx, fy, cx, cy) of the uncropped image the buffer
+/// was rendered with; the image size is the buffer's. Allocates its buffers; a loop over many
+/// images should use [`occlusion_filter_into`].
+pub fn occlusion_filter(input: &ZBuffer, camera: &PinholeCamera, params: &OcclusionParams) -> ZBuffer {
+    let mut output = ZBuffer::empty(0, 0);
+    occlusion_filter_into(input, camera, params, &mut OcclusionScratch::default(), &mut output);
+    output
+}
+
+/// [`occlusion_filter`] writing into `output` (resized to the input's size, its old contents
+/// replaced) and reusing `scratch`: no allocation once both have held an image of this size.
 ///
-/// Speed without changing the decisions: the windows are clipped once per quadrant instead of
-/// testing every neighbour; the quadrant maximum is taken over the signed squared cosine
-/// (one division, no square root, no branch per neighbour); the windows are scanned row
-/// distance by row distance and the scan stops as soon as the running maxima reach τ. Decisions agree with a direct transcription of the kernel (tested) up to
-/// float rounding in exact near-ties, where the CUDA kernel's own rounding already differs.
-pub fn occlusion_filter(
+/// Decisions (see `kernel` for the arithmetic): the quadrant maximum is taken over the signed
+/// squared cosine s = (c·ŵ)·|c·ŵ| / ‖c‖² (one division, no square root per neighbour), which is
+/// monotone in the cosine, and the cosine sign(s)·√|s| of each maximum enters the sum. They
+/// agree with a direct transcription of the kernel (tested) up to float rounding in exact
+/// near-ties, where the CUDA kernel's own rounding already differs; they are bit-identical to
+/// the scalar implementation this replaced (tested).
+pub fn occlusion_filter_into(
     input: &ZBuffer,
     camera: &PinholeCamera,
     params: &OcclusionParams,
-) -> ZBuffer {
+    scratch: &mut OcclusionScratch,
+    output: &mut ZBuffer,
+) {
+    filter_with(kernel::Backend::Best, input, camera, params, scratch, output);
+}
+
+/// [`occlusion_filter_into`] on the given instruction set.
+fn filter_with(
+    backend: kernel::Backend,
+    input: &ZBuffer,
+    camera: &PinholeCamera,
+    params: &OcclusionParams,
+    scratch: &mut OcclusionScratch,
+    output: &mut ZBuffer,
+) {
     let (width, height) = (input.width(), input.height());
-    let mut output = input.clone();
+    resize_like(output, width, height);
     if width == 0 || height == 0 {
-        return output;
+        return;
     }
-    let (fx, fy, cx, cy) = (
-        camera.fx as f32,
-        camera.fy as f32,
-        camera.cx as f32,
-        camera.cy as f32,
-    );
-    let depth = &input.depth.data;
-    // Back-project every pixel once, structure of arrays so a window row is contiguous. Empty
-    // pixels get NaN coordinates: every quantity computed from them is NaN, and `f32::max`
-    // ignores NaN, which skips them without a branch (as the kernel's `depth == 0` test does).
-    let n = depth.len();
-    let (mut px, mut py, mut pz) = (vec![0f32; n], vec![0f32; n], vec![0f32; n]);
-    px.par_chunks_mut(width)
-        .zip(py.par_chunks_mut(width))
-        .zip(pz.par_chunks_mut(width))
-        .enumerate()
-        .for_each(|(row, ((xs, ys), zs))| {
-            for col in 0..width {
-                let d = depth[row * width + col];
-                let d = if d == 0.0 { f32::NAN } else { d };
-                xs[col] = (col as f32 - cx) * d / fx;
-                ys[col] = (row as f32 - cy) * d / fy;
-                zs[col] = d;
-            }
-        });
-    let r = params.radius;
-    let threshold = params.threshold;
-    let occluded_at = |x: usize, y: usize| -> bool {
-        let k0 = x * width + y;
-        let (vx, vy, vz) = (px[k0], py[k0], pz[k0]);
-        let norm = (vx * vx + vy * vy + vz * vz).sqrt();
-        let (wx, wy, wz) = (-vx / norm, -vy / norm, -vz / norm);
-        // Signed squared cosine s = (c·ŵ)·|c·ŵ| / |c|², monotone in the cosine, so the
-        // quadrant maximum of s gives the maximum cosine (= sign(s)·√|s|) with one division
-        // and no square root per neighbour. The pixel itself (c = 0) gives 0/0 = NaN: skipped,
-        // as the kernel skips ‖c‖ = 0.
-        let s_row = |xn: usize, c0: usize, c1: usize| -> f32 {
-            let base = xn * width;
-            let mut m = f32::NEG_INFINITY;
-            for k in base + c0..=base + c1 {
-                let (a, b, c) = (px[k] - vx, py[k] - vy, pz[k] - vz);
-                let n2 = a * a + b * b + c * c;
-                let dot = a * wx + b * wy + c * wz;
-                m = m.max(dot * dot.abs() / n2);
-            }
-            m
-        };
-        // Quadrant windows (§4.4) clipped the way the official "break" clips them: a row outside
-        // the image is skipped; a left window starting left of column 0 is abandoned on every
-        // row (the left-border quirk); a right window is cut at the last column.
-        let rows_up = (x.saturating_sub(r), x);
-        let rows_down = (x, (x + r).min(height - 1));
-        let cols_left = (y >= r).then(|| (y - r, y));
-        let cols_right = Some((y, (y + r).min(width - 1)));
-        let quadrants = [
-            (rows_up, cols_left),
-            (rows_down, cols_left),
-            (rows_up, cols_right),
-            (rows_down, cols_right),
-        ];
-        // Scan the four windows one row distance k = 0..r at a time (rows x ∓ k), keeping each
-        // window's running maximum. The maxima only grow, so as soon as their cosines already
-        // sum to τ the pixel is occluded whatever the remaining rows hold (early accept, exact).
-        let cos_of = |s: f32| {
-            if s == f32::NEG_INFINITY {
-                -1.0
-            } else {
-                (s.signum() * s.abs().sqrt()).max(-1.0)
-            }
-        };
-        // Windows that hold no neighbour stay at −1; reject when τ is out of reach anyway.
-        let open = quadrants.iter().filter(|q| q.1.is_some()).count();
-        if (open as f32) * (1.0 + 1e-5) - ((4 - open) as f32) < threshold {
-            return false;
-        }
-        let mut s_max = [f32::NEG_INFINITY; 4];
-        for k in 0..=r {
-            for (q, &((r0, r1), cols)) in quadrants.iter().enumerate() {
-                let Some((c0, c1)) = cols else { continue };
-                // Up windows walk x, x − 1, …; down windows x, x + 1, …
-                let xn = if q % 2 == 0 {
-                    x.checked_sub(k)
-                } else {
-                    Some(x + k)
-                };
-                if let Some(xn) = xn.filter(|&xn| xn >= r0 && xn <= r1) {
-                    s_max[q] = s_max[q].max(s_row(xn, c0, c1));
-                }
-            }
-            let sum: f32 = s_max.iter().map(|&s| cos_of(s)).sum();
-            if sum >= threshold {
-                return true;
-            }
-        }
-        false
-    };
+    scratch.rays.fill(&input.depth, camera, params.radius);
+    let rays = &scratch.rays;
     output
         .depth
         .data
         .par_chunks_mut(width)
         .zip(output.index.data.par_chunks_mut(width))
         .enumerate()
-        .for_each(|(x, (depth_row, index_row))| {
-            for y in 0..width {
-                if depth[x * width + y] != 0.0 && occluded_at(x, y) {
-                    depth_row[y] = 0.0;
-                    index_row[y] = NO_POINT;
-                }
-            }
+        .for_each(|(row, (depth_out, index_out))| {
+            kernel::filter_row(backend, rays, params, row, input.depth.row(row), input.index.row(row), depth_out, index_out);
         });
-    output
+}
+
+/// Gives `zbuffer` the size `width × height` without freeing its buffers (contents unspecified).
+pub(crate) fn resize_like(zbuffer: &mut ZBuffer, width: usize, height: usize) {
+    for (w, h) in [
+        (&mut zbuffer.depth.width, &mut zbuffer.depth.height),
+        (&mut zbuffer.index.width, &mut zbuffer.index.height),
+    ] {
+        (*w, *h) = (width, height);
+    }
+    zbuffer.depth.data.resize(width * height, 0.0);
+    zbuffer.index.data.resize(width * height, crate::NO_POINT);
 }
 
 #[cfg(test)]

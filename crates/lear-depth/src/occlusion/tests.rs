@@ -2,7 +2,7 @@
 //! against a direct transcription of the kernel.
 
 use super::*;
-use crate::image::{DepthImage, IndexImage};
+use crate::image::{DepthImage, IndexImage, NO_POINT};
 use proptest::prelude::*;
 
 const W: usize = 40;
@@ -116,6 +116,197 @@ fn empty_images() {
     );
 }
 
+/// The scalar implementation the SIMD kernel replaced (commit 8d273b1), kept verbatim as the
+/// oracle of bit-identical decisions.
+fn previous_filter(input: &ZBuffer, camera: &PinholeCamera, params: &OcclusionParams) -> ZBuffer {
+    let (width, height) = (input.width(), input.height());
+    let mut output = input.clone();
+    if width == 0 || height == 0 {
+        return output;
+    }
+    let (fx, fy, cx, cy) = (
+        camera.fx as f32,
+        camera.fy as f32,
+        camera.cx as f32,
+        camera.cy as f32,
+    );
+    let depth = &input.depth.data;
+    // Back-project every pixel once, structure of arrays so a window row is contiguous. Empty
+    // pixels get NaN coordinates: every quantity computed from them is NaN, and `f32::max`
+    // ignores NaN, which skips them without a branch (as the kernel's `depth == 0` test does).
+    let n = depth.len();
+    let (mut px, mut py, mut pz) = (vec![0f32; n], vec![0f32; n], vec![0f32; n]);
+    px.par_chunks_mut(width)
+        .zip(py.par_chunks_mut(width))
+        .zip(pz.par_chunks_mut(width))
+        .enumerate()
+        .for_each(|(row, ((xs, ys), zs))| {
+            for col in 0..width {
+                let d = depth[row * width + col];
+                let d = if d == 0.0 { f32::NAN } else { d };
+                xs[col] = (col as f32 - cx) * d / fx;
+                ys[col] = (row as f32 - cy) * d / fy;
+                zs[col] = d;
+            }
+        });
+    let r = params.radius;
+    let threshold = params.threshold;
+    let occluded_at = |x: usize, y: usize| -> bool {
+        let k0 = x * width + y;
+        let (vx, vy, vz) = (px[k0], py[k0], pz[k0]);
+        let norm = (vx * vx + vy * vy + vz * vz).sqrt();
+        let (wx, wy, wz) = (-vx / norm, -vy / norm, -vz / norm);
+        // Signed squared cosine s = (c·ŵ)·|c·ŵ| / |c|², monotone in the cosine, so the
+        // quadrant maximum of s gives the maximum cosine (= sign(s)·√|s|) with one division
+        // and no square root per neighbour. The pixel itself (c = 0) gives 0/0 = NaN: skipped,
+        // as the kernel skips ‖c‖ = 0.
+        let s_row = |xn: usize, c0: usize, c1: usize| -> f32 {
+            let base = xn * width;
+            let mut m = f32::NEG_INFINITY;
+            for k in base + c0..=base + c1 {
+                let (a, b, c) = (px[k] - vx, py[k] - vy, pz[k] - vz);
+                let n2 = a * a + b * b + c * c;
+                let dot = a * wx + b * wy + c * wz;
+                m = m.max(dot * dot.abs() / n2);
+            }
+            m
+        };
+        // Quadrant windows (§4.4) clipped the way the official "break" clips them: a row outside
+        // the image is skipped; a left window starting left of column 0 is abandoned on every
+        // row (the left-border quirk); a right window is cut at the last column.
+        let rows_up = (x.saturating_sub(r), x);
+        let rows_down = (x, (x + r).min(height - 1));
+        let cols_left = (y >= r).then(|| (y - r, y));
+        let cols_right = Some((y, (y + r).min(width - 1)));
+        let quadrants = [
+            (rows_up, cols_left),
+            (rows_down, cols_left),
+            (rows_up, cols_right),
+            (rows_down, cols_right),
+        ];
+        // Scan the four windows one row distance k = 0..r at a time (rows x ∓ k), keeping each
+        // window's running maximum. The maxima only grow, so as soon as their cosines already
+        // sum to τ the pixel is occluded whatever the remaining rows hold (early accept, exact).
+        let cos_of = |s: f32| {
+            if s == f32::NEG_INFINITY {
+                -1.0
+            } else {
+                (s.signum() * s.abs().sqrt()).max(-1.0)
+            }
+        };
+        // Windows that hold no neighbour stay at −1; reject when τ is out of reach anyway.
+        let open = quadrants.iter().filter(|q| q.1.is_some()).count();
+        if (open as f32) * (1.0 + 1e-5) - ((4 - open) as f32) < threshold {
+            return false;
+        }
+        let mut s_max = [f32::NEG_INFINITY; 4];
+        for k in 0..=r {
+            for (q, &((r0, r1), cols)) in quadrants.iter().enumerate() {
+                let Some((c0, c1)) = cols else { continue };
+                // Up windows walk x, x − 1, …; down windows x, x + 1, …
+                let xn = if q % 2 == 0 {
+                    x.checked_sub(k)
+                } else {
+                    Some(x + k)
+                };
+                if let Some(xn) = xn.filter(|&xn| xn >= r0 && xn <= r1) {
+                    s_max[q] = s_max[q].max(s_row(xn, c0, c1));
+                }
+            }
+            let sum: f32 = s_max.iter().map(|&s| cos_of(s)).sum();
+            if sum >= threshold {
+                return true;
+            }
+        }
+        false
+    };
+    output
+        .depth
+        .data
+        .par_chunks_mut(width)
+        .zip(output.index.data.par_chunks_mut(width))
+        .enumerate()
+        .for_each(|(x, (depth_row, index_row))| {
+            for y in 0..width {
+                if depth[x * width + y] != 0.0 && occluded_at(x, y) {
+                    depth_row[y] = 0.0;
+                    index_row[y] = NO_POINT;
+                }
+            }
+        });
+    output
+}
+
+/// Depth images that exercise the kernel: a rendered synthetic map (far points showing through
+/// near ones, ties, many removals), random cells with repeated depths, and blank rows.
+fn kernel_scenes() -> Vec<(ZBuffer, PinholeCamera)> {
+    use rand::{RngExt, SeedableRng};
+    let mut scenes = Vec::new();
+    for (seed, (w, h)) in [(37, 23), (64, 48), (101, 7)].into_iter().enumerate() {
+        let cam = PinholeCamera::new(0.8 * w as f64, 0.8 * w as f64, w as f64 / 2.0 - 0.3, h as f64 / 2.0 + 0.2, w, h);
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed as u64);
+        let points = crate::synthetic::frustum_points(&cam, 4 * w * h, 1.0, 60.0, &mut rng);
+        let visible = crate::projection::project_points(&cam, &nalgebra::Isometry3::identity(), &points);
+        scenes.push((crate::zbuffer::render_zbuffer(w, h, &visible), cam));
+        let cells: Vec<f32> = (0..w * h)
+            .map(|i| match rng.random_range(0..5) {
+                0 => 0.0,
+                1 => 5.0,
+                2 => 20.0 + (i % 3) as f32,
+                _ => rng.random_range(1.0f32..30.0),
+            })
+            .collect();
+        let mut depth = DepthImage::from_vec(w, h, cells).expect("shape");
+        for col in 0..w {
+            depth[(h / 2, col)] = 0.0;
+        }
+        let index = IndexImage { width: w, height: h, data: (0..(w * h) as i32).collect() };
+        scenes.push((ZBuffer { depth, index }, cam));
+    }
+    scenes
+}
+
+/// Every backend (AVX-512 or AVX2 where the CPU has it, AVX2, scalar) gives exactly the
+/// output of the previous scalar implementation, for the official and other parameters.
+#[test]
+fn every_backend_matches_the_previous_implementation() {
+    let params = [
+        OcclusionParams::default(),
+        OcclusionParams { radius: 3, threshold: 2.2 },
+        OcclusionParams { radius: 1, threshold: 1.0 },
+        OcclusionParams { radius: 9, threshold: 3.0 },
+        OcclusionParams { radius: 60, threshold: 1.5 },
+        OcclusionParams { radius: 5, threshold: 0.0 },
+    ];
+    let mut scratch = OcclusionScratch::default();
+    let mut out = ZBuffer::empty(0, 0);
+    let mut removed = 0;
+    for (input, cam) in kernel_scenes() {
+        for p in &params {
+            let expected = previous_filter(&input, &cam, p);
+            for backend in [kernel::Backend::Best, kernel::Backend::Avx2, kernel::Backend::Scalar] {
+                filter_with(backend, &input, &cam, p, &mut scratch, &mut out);
+                let diff: Vec<(usize, f32, f32, f32)> = (0..out.depth.data.len()).filter(|&i| out.depth.data[i] != expected.depth.data[i] || out.index.data[i] != expected.index.data[i]).map(|i| (i, input.depth.data[i], out.depth.data[i], expected.depth.data[i])).take(8).collect();
+                assert!(out == expected, "{backend:?}, {p:?}, {}x{} {diff:?}", input.width(), input.height());
+            }
+            removed += expected.depth.data.iter().zip(&input.depth.data).filter(|(o, i)| **o != **i).count();
+        }
+    }
+    assert!(removed > 1000, "the scenes must exercise removals, {removed}");
+}
+
+/// The reusable buffers give the same result when the image size changes between calls.
+#[test]
+fn scratch_reuse_across_sizes() {
+    let mut scratch = OcclusionScratch::default();
+    let mut out = ZBuffer::empty(0, 0);
+    let params = OcclusionParams::default();
+    for (input, cam) in kernel_scenes().into_iter().rev() {
+        occlusion_filter_into(&input, &cam, &params, &mut scratch, &mut out);
+        assert_eq!(out, occlusion_filter(&input, &cam, &params));
+    }
+}
+
 /// A direct transcription of §4.4 (no precomputation, no early exit), evaluated from the
 /// unmodified input. Returns whether pixel (x, y) is occluded.
 fn reference_occluded(
@@ -180,6 +371,12 @@ proptest! {
         let input = ZBuffer { depth: depth.clone(), index };
         let params = OcclusionParams { radius: 3, threshold: tau };
         let out = occlusion_filter(&input, &cam, &params);
+        let mut scratch = OcclusionScratch::default();
+        for backend in [kernel::Backend::Avx2, kernel::Backend::Scalar] {
+            let mut other = ZBuffer::empty(0, 0);
+            filter_with(backend, &input, &cam, &params, &mut scratch, &mut other);
+            prop_assert!(other == out, "{:?}", backend);
+        }
         for x in 0..h {
             for y in 0..w {
                 let expect_removed = depth[(x, y)] != 0.0 && reference_occluded(&depth, &cam, 3, tau, x as isize, y as isize);
@@ -195,3 +392,4 @@ proptest! {
         }
     }
 }
+
