@@ -147,3 +147,24 @@ fn evloc_matches_the_official_intermediates() {
     fx.check("flow8_final", out.flow8, atol(&fx, "flow8_final", false));
     fx.assert_all_within_tolerance();
 }
+
+/// The checks can fail: a tensor out of tolerance fails the test at the end of the comparisons.
+#[test]
+#[should_panic(expected = "1 tensor(s) out of tolerance")]
+fn a_tensor_out_of_tolerance_fails_the_test() {
+    let device = common::device();
+    let fx = Fixture::load("evloc.safetensors");
+    let depth: Tensor<4> = fx.tensor("input_depth", &device);
+    fx.check("input_depth", depth.clone(), 0.0);
+    fx.check("input_depth", depth + 1e-3, 1e-4);
+    fx.assert_all_within_tolerance();
+}
+
+/// …and also when a test forgets to ask: the fixture reports its failures when dropped.
+#[test]
+#[should_panic(expected = "out of tolerance")]
+fn an_unreported_failure_fails_the_test_on_drop() {
+    let device = common::device();
+    let fx = Fixture::load("evloc.safetensors");
+    fx.check("input_event", fx.tensor::<4>("input_event", &device) * 2.0, 1e-4);
+}
