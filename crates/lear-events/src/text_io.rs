@@ -197,34 +197,34 @@ pub fn read_npy(path: &Path) -> Result<Events, EventsError> {
 
 /// Writes an N×4 `<i8` `.npy` array with columns `t,x,y,p`.
 pub fn write_npy(path: &Path, events: &Events) -> Result<(), EventsError> {
-    let werr = |source| EventsError::Write {
-        path: path.to_path_buf(),
-        source,
-    };
-    let file = BufWriter::new(std::fs::File::create(path).map_err(werr)?);
-    use npyz::WriterBuilder;
-    let mut w = npyz::WriteOptions::new()
-        .default_dtype()
-        .shape(&[events.len() as u64, 4])
-        .writer(file)
-        .begin_nd()
-        .map_err(werr)?;
-    for i in 0..events.len() {
-        for v in [
+    let rows = (0..events.len()).flat_map(|i| {
+        [
             events.t[i],
             i64::from(events.x[i]),
             i64::from(events.y[i]),
             i64::from(events.p[i]),
-        ] {
-            w.push(&v).map_err(werr)?;
-        }
-    }
-    w.finish().map_err(werr)
+        ]
+    });
+    write_npy_array(path, &[events.len() as u64, 4], rows)
 }
 
 /// Writes a frame as an `<f4` `.npy` array of shape (H, W, C), the layout of the official
 /// `event_frame_*.npy` files (lear-reference.md §6.1).
 pub fn write_frame_npy(path: &Path, frame: &Frame) -> Result<(), EventsError> {
+    let shape = [
+        frame.height as u64,
+        frame.width as u64,
+        frame.channels as u64,
+    ];
+    write_npy_array(path, &shape, frame.to_hwc())
+}
+
+/// Writes `values` (C order) as a `.npy` array of `shape` with `T`'s default dtype.
+fn write_npy_array<T: npyz::Serialize + npyz::AutoSerialize>(
+    path: &Path,
+    shape: &[u64],
+    values: impl IntoIterator<Item = T>,
+) -> Result<(), EventsError> {
     let werr = |source| EventsError::Write {
         path: path.to_path_buf(),
         source,
@@ -233,15 +233,11 @@ pub fn write_frame_npy(path: &Path, frame: &Frame) -> Result<(), EventsError> {
     use npyz::WriterBuilder;
     let mut w = npyz::WriteOptions::new()
         .default_dtype()
-        .shape(&[
-            frame.height as u64,
-            frame.width as u64,
-            frame.channels as u64,
-        ])
+        .shape(shape)
         .writer(file)
         .begin_nd()
         .map_err(werr)?;
-    w.extend(frame.to_hwc()).map_err(werr)?;
+    w.extend(values).map_err(werr)?;
     w.finish().map_err(werr)
 }
 
