@@ -219,11 +219,17 @@ fn run_filter(a: FilterArgs) -> anyhow::Result<()> {
     } else {
         None
     };
-    let stc = (!a.no_stc).then(|| {
-        Stc::new(width, height, a.stc_us, !a.keep_trail)
-            .with_sdk_initial_state(!a.no_sdk_initial_state)
-    });
-    let trail = (!a.no_trail).then(|| Trail::new(width, height, a.trail_us));
+    let stc = (!a.no_stc)
+        .then(|| {
+            Stc::new(width, height, a.stc_us, !a.keep_trail)
+                .map(|s| s.with_sdk_initial_state(!a.no_sdk_initial_state))
+        })
+        .transpose()
+        .context("--stc-us")?;
+    let trail = (!a.no_trail)
+        .then(|| Trail::new(width, height, a.trail_us))
+        .transpose()
+        .context("--trail-us")?;
     let mut chain = FilterChain::new(width, height, stc, trail);
     let tmp = temp_path(&a.output);
     let result = (|| -> anyhow::Result<()> {
@@ -335,6 +341,7 @@ fn run_frame(a: FrameArgs) -> anyhow::Result<()> {
     let events = match a.repr {
         // Filters run at full resolution with fresh state per frame (§6.3).
         Repr::Lear => FilterChain::lear(width, height, a.filter_us)
+            .context("--filter-us")?
             .filter(events.as_ref())
             .map_err(|p| anyhow::anyhow!("{}: {p}", a.input.display()))?,
         _ => events,

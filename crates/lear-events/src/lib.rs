@@ -6,7 +6,8 @@
 //! - [`window`]: time windows by binary search, via `ms_map_idx`/`ms_to_idx`, and the official
 //!   window rule of §6.2 (with its `idx_cur` quirk as an option).
 //! - [`stc`], [`trail`]: the Spatio-Temporal Contrast and Trail filters of data-formats.md
-//!   §4.1–4.2, streaming with per-pixel state; [`pipeline`] chains them as LEAR does (§6.3).
+//!   §4.1–4.2, streaming with per-pixel state kept in [`pixel_state`] (32-bit words of relative
+//!   time); [`pipeline`] chains them as LEAR does (§6.3), in one pass.
 //! - [`frame`]: [`Frame`], a C×H×W `f32` image, and the loader normalisation of §6.6.
 //! - [`time_surface`]: the deblurred time surface of §6.4 and the plain one of §6.5.
 //! - [`count`], [`voxel`]: the event-count image and the voxel grid of §6.5.
@@ -23,6 +24,8 @@ pub mod error;
 pub mod frame;
 pub mod h5_layout;
 pub mod pipeline;
+pub mod pixel_state;
+mod prefetch;
 pub mod stc;
 pub mod synthetic;
 pub mod text_io;
@@ -36,5 +39,6 @@ pub use array::{Events, EventsProblem, EventsRef, Polarity, half_resolution, hal
 pub use error::EventsError;
 pub use frame::{Frame, NormaliseOptions, normalise};
 pub use pipeline::{FilterChain, FilterStats};
+pub use pixel_state::{MAX_THRESHOLD_US, ThresholdError};
 pub use stc::Stc;
 pub use trail::Trail;

@@ -2,8 +2,10 @@
 //! chunks with the per-pixel state carried from one chunk to the next.
 
 use crate::array::{Events, EventsProblem, EventsRef};
-use crate::stc::{MAX_ABS_T_US, Stc};
-use crate::trail::Trail;
+use crate::pixel_state::{MAX_ABS_T_US, PixelStates, Rule, ThresholdError, merge};
+use crate::prefetch::prefetch;
+use crate::stc::{Stc, StcRule};
+use crate::trail::{Trail, TrailRule};
 
 /// Counts of one filtering run (accumulated over chunks).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -17,21 +19,60 @@ pub struct FilterStats {
     pub out_of_range: u64,
 }
 
+/// STC then Trail in one pass: both filters' words of a pixel share one 8-byte word (STC low,
+/// Trail high), so each event costs one random access to the state table, not two.
+#[derive(Clone, Copy, Debug)]
+struct StcThenTrail {
+    stc: StcRule,
+    trail: TrailRule,
+}
+
+impl Rule for StcThenTrail {
+    type Word = u64;
+
+    #[inline(always)]
+    fn step(self, w: u64, rel_t_us: u32, on: bool) -> (u64, bool) {
+        let (stc_word, stc_pass) = self.stc.step(w as u32, rel_t_us, on);
+        let old_trail = (w >> 32) as u32;
+        let (new_trail, trail_pass) = self.trail.step(old_trail, rel_t_us, on);
+        // Trail sees only what STC passed: its word changes only then (a mask, not a branch).
+        let mask = 0u32.wrapping_sub(u32::from(stc_pass));
+        let trail_word = (new_trail & mask) | (old_trail & !mask);
+        (
+            u64::from(stc_word) | (u64::from(trail_word) << 32),
+            stc_pass & trail_pass,
+        )
+    }
+}
+
+/// Which filters run, each with its per-pixel state.
+#[derive(Clone, Debug)]
+enum Stages {
+    None,
+    Stc(Stc),
+    Trail(Trail),
+    Both {
+        rule: StcThenTrail,
+        states: PixelStates<u64>,
+    },
+}
+
 /// An optional STC followed by an optional Trail filter on one sensor.
-#[derive(Clone)]
+#[derive(Clone, Debug)]
 pub struct FilterChain {
     width: u32,
     height: u32,
-    stc: Option<Stc>,
-    trail: Option<Trail>,
+    stages: Stages,
     last_t_us: i64,
     seen: u64,
     stats: FilterStats,
 }
 
 impl FilterChain {
-    /// A chain on a `width × height` sensor; each filter is optional.
-    /// LEAR: `Some(Stc::new(1280, 720, 10_000, true))`, `Some(Trail::new(1280, 720, 10_000))`.
+    /// A chain on a `width × height` sensor; each filter is optional and brings its current
+    /// per-pixel state (STC and Trail together are merged into one table, exactly: see
+    /// [`crate::pixel_state`]; the chain's events must then come after those the filters saw).
+    /// LEAR: `Some(Stc::new(1280, 720, 10_000, true)?)`, `Some(Trail::new(1280, 720, 10_000)?)`.
     /// The filters' sizes must be `width × height`.
     pub fn new(width: u32, height: u32, stc: Option<Stc>, trail: Option<Trail>) -> Self {
         debug_assert!(
@@ -43,11 +84,22 @@ impl FilterChain {
                 .as_ref()
                 .is_none_or(|s| (s.width(), s.height()) == (width, height))
         );
+        let stages = match (stc, trail) {
+            (Some(s), Some(t)) => Stages::Both {
+                rule: StcThenTrail {
+                    stc: s.rule,
+                    trail: t.rule,
+                },
+                states: merge(&s.states, &t.states),
+            },
+            (Some(s), None) => Stages::Stc(s),
+            (None, Some(t)) => Stages::Trail(t),
+            (None, None) => Stages::None,
+        };
         Self {
             width,
             height,
-            stc,
-            trail,
+            stages,
             last_t_us: i64::MIN,
             seen: 0,
             stats: FilterStats::default(),
@@ -55,13 +107,13 @@ impl FilterChain {
     }
 
     /// LEAR's chain: STC (cut-trail) and Trail, both at `threshold_us` (10 000 µs in LEAR).
-    pub fn lear(width: u32, height: u32, threshold_us: i64) -> Self {
-        Self::new(
+    pub fn lear(width: u32, height: u32, threshold_us: i64) -> Result<Self, ThresholdError> {
+        Ok(Self::new(
             width,
             height,
-            Some(Stc::new(width, height, threshold_us, true)),
-            Some(Trail::new(width, height, threshold_us)),
-        )
+            Some(Stc::new(width, height, threshold_us, true)?),
+            Some(Trail::new(width, height, threshold_us)?),
+        ))
     }
 
     /// The counts so far.
@@ -71,11 +123,11 @@ impl FilterChain {
 
     /// Forgets the per-pixel state, the time order and the counts.
     pub fn reset(&mut self) {
-        if let Some(s) = &mut self.stc {
-            s.reset();
-        }
-        if let Some(t) = &mut self.trail {
-            t.reset();
+        match &mut self.stages {
+            Stages::None => {}
+            Stages::Stc(s) => s.reset(),
+            Stages::Trail(t) => t.reset(),
+            Stages::Both { states, .. } => states.reset(),
         }
         self.last_t_us = i64::MIN;
         self.seen = 0;
@@ -84,8 +136,8 @@ impl FilterChain {
 
     /// Filters the next chunk, appending the passed events to `out`. Timestamps must not
     /// decrease, within the chunk and from the previous one, and must satisfy
-    /// `|t| ≤` [`crate::stc::MAX_ABS_T_US`]: otherwise the error gives the event's index in the
-    /// whole stream, and the events before it have been filtered and appended.
+    /// `|t| ≤` [`crate::pixel_state::MAX_ABS_T_US`]: otherwise the error gives the event's
+    /// index in the whole stream, and the events before it have been filtered and appended.
     pub fn filter_into(
         &mut self,
         events: EventsRef<'_>,
@@ -129,43 +181,13 @@ impl FilterChain {
             _ => events.len(),
         };
         let part = events.slice(0..valid);
-        match (&mut self.stc, &mut self.trail) {
-            (Some(stc), Some(trail)) => run(
-                self.width,
-                self.height,
-                part,
-                out,
-                &mut self.stats,
-                Some(stc),
-                Some(trail),
-            ),
-            (Some(stc), None) => run(
-                self.width,
-                self.height,
-                part,
-                out,
-                &mut self.stats,
-                Some(stc),
-                None,
-            ),
-            (None, Some(trail)) => run(
-                self.width,
-                self.height,
-                part,
-                out,
-                &mut self.stats,
-                None,
-                Some(trail),
-            ),
-            (None, None) => run(
-                self.width,
-                self.height,
-                part,
-                out,
-                &mut self.stats,
-                None,
-                None,
-            ),
+        let (w, h) = (self.width as usize, self.height as usize);
+        let stats = &mut self.stats;
+        match &mut self.stages {
+            Stages::None => pass_inside(w, h, part, out, stats),
+            Stages::Stc(s) => run(s.rule, &mut s.states, w, h, part, out, stats),
+            Stages::Trail(t) => run(t.rule, &mut t.states, w, h, part, out, stats),
+            Stages::Both { rule, states } => run(*rule, states, w, h, part, out, stats),
         }
         if let Some(&t) = part.t.last() {
             self.last_t_us = t;
@@ -183,93 +205,117 @@ impl FilterChain {
     }
 }
 
-/// How many events ahead the state tables are prefetched.
+/// How many events ahead the state table is prefetched.
 const PREFETCH_AHEAD: usize = 16;
+/// Events per block of the output compaction (the block's buffers live on the stack, ~6.5 KB).
+const BLOCK: usize = 512;
 
-/// Hints the CPU to fetch `table[idx]` (a no-op off x86_64).
-#[inline(always)]
-fn prefetch(table: &[u64], idx: usize) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        let ptr = table.as_ptr().wrapping_add(idx) as *const i8;
-        // SAFETY: prefetching is a hint without memory access semantics: any address is allowed.
-        unsafe { std::arch::x86_64::_mm_prefetch(ptr, std::arch::x86_64::_MM_HINT_T0) };
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = (table, idx);
+/// Passed events of one block, compacted branch-free, before they are appended to the output.
+struct Block {
+    t: [i64; BLOCK],
+    x: [u16; BLOCK],
+    y: [u16; BLOCK],
+    p: [u8; BLOCK],
+    len: usize,
 }
 
-/// The filtering loop, branch-free per event so consecutive cache misses on the state tables
-/// overlap: an out-of-range pixel uses the tables' scratch slot (index `w·h`) and is counted; a
-/// Trail state is only committed for events that STC passed (Trail sees STC's output); every
-/// event is written at the output cursor, which advances only for passed events.
-fn run(
-    width: u32,
-    height: u32,
+impl Block {
+    /// Writes an event at the cursor; it stays (the cursor advances) only if `keep`.
+    #[inline(always)]
+    fn offer(&mut self, keep: bool, t: i64, x: u16, y: u16, p: u8) {
+        let k = self.len % BLOCK;
+        self.t[k] = t;
+        self.x[k] = x;
+        self.y[k] = y;
+        self.p[k] = p;
+        self.len += usize::from(keep);
+    }
+
+    /// Appends the kept events to `out` and empties the block.
+    fn drain_into(&mut self, out: &mut Events) {
+        let k = self.len;
+        out.t.extend_from_slice(&self.t[..k]);
+        out.x.extend_from_slice(&self.x[..k]);
+        out.y.extend_from_slice(&self.y[..k]);
+        out.p.extend_from_slice(&self.p[..k]);
+        self.len = 0;
+    }
+}
+
+/// The filtering loop, branch-free per event so consecutive cache misses on the state table
+/// overlap: an out-of-range pixel uses the table's scratch word (index `w·h`) and is counted;
+/// every event is written at the block's cursor, which advances only for passed events (only
+/// those are copied to `out`, so the output is never written or zeroed beyond its length).
+fn run<R: Rule>(
+    rule: R,
+    states: &mut PixelStates<R::Word>,
+    w: usize,
+    h: usize,
     events: EventsRef<'_>,
     out: &mut Events,
     stats: &mut FilterStats,
-    mut stc: Option<&mut Stc>,
-    mut trail: Option<&mut Trail>,
 ) {
-    let (w, h) = (width as usize, height as usize);
     let n = events.len();
     let scratch = w * h;
     let index = |i: usize| {
         let (x, y) = (events.x[i] as usize, events.y[i] as usize);
         if x < w && y < h { y * w + x } else { scratch }
     };
-    let base = out.len();
-    out.t.resize(base + n, 0);
-    out.x.resize(base + n, 0);
-    out.y.resize(base + n, 0);
-    out.p.resize(base + n, 0);
-    let mut cursor = base;
+    let before = out.len();
     let mut out_of_range = 0u64;
-    for i in 0..n {
-        if i + PREFETCH_AHEAD < n {
-            let ahead = index(i + PREFETCH_AHEAD);
-            if let Some(s) = stc.as_deref() {
-                prefetch(&s.state, ahead);
+    let mut block = Block {
+        t: [0; BLOCK],
+        x: [0; BLOCK],
+        y: [0; BLOCK],
+        p: [0; BLOCK],
+        len: 0,
+    };
+    for start in (0..n).step_by(BLOCK) {
+        for i in start..(start + BLOCK).min(n) {
+            if i + PREFETCH_AHEAD < n {
+                prefetch(&states.words, index(i + PREFETCH_AHEAD));
             }
-            if let Some(tr) = trail.as_deref() {
-                prefetch(&tr.state, ahead);
-            }
+            let (t, p) = (events.t[i], events.p[i]);
+            let idx = index(i);
+            let inside = idx != scratch;
+            out_of_range += u64::from(!inside);
+            let rel = states.rel_time_of(t);
+            let (word, pass) = rule.step(states.words[idx], rel, p != 0);
+            states.words[idx] = word;
+            block.offer(inside & pass, t, events.x[i], events.y[i], p);
         }
-        let (t, p) = (events.t[i], events.p[i]);
-        let idx = index(i);
-        let inside = idx != scratch;
-        out_of_range += u64::from(!inside);
-        let mut keep = inside;
-        if let Some(s) = stc.as_deref_mut() {
-            let (new, pass) = s.step(s.state[idx], t, p);
-            s.state[idx] = new;
-            keep &= pass;
-        }
-        if let Some(tr) = trail.as_deref_mut() {
-            let old = tr.state[idx];
-            let (new, pass) = tr.step(old, t, p);
-            tr.state[idx] = if keep { new } else { old };
-            keep &= pass;
-        }
-        out.t[cursor] = t;
-        out.x[cursor] = events.x[i];
-        out.y[cursor] = events.y[i];
-        out.p[cursor] = p;
-        cursor += usize::from(keep);
+        block.drain_into(out);
     }
-    out.t.truncate(cursor);
-    out.x.truncate(cursor);
-    out.y.truncate(cursor);
-    out.p.truncate(cursor);
     stats.input += n as u64;
-    stats.output += (cursor - base) as u64;
+    stats.output += (out.len() - before) as u64;
     stats.out_of_range += out_of_range;
+}
+
+/// No filter: every event inside the sensor passes.
+fn pass_inside(
+    w: usize,
+    h: usize,
+    events: EventsRef<'_>,
+    out: &mut Events,
+    stats: &mut FilterStats,
+) {
+    let before = out.len();
+    for i in 0..events.len() {
+        let (x, y) = (events.x[i], events.y[i]);
+        if (x as usize) < w && (y as usize) < h {
+            out.push(events.t[i], x, y, events.p[i]);
+        }
+    }
+    let passed = (out.len() - before) as u64;
+    stats.input += events.len() as u64;
+    stats.output += passed;
+    stats.out_of_range += events.len() as u64 - passed;
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::pixel_state::MAX_THRESHOLD_US;
     use proptest::prelude::*;
 
     fn events(list: &[(i64, u16, u16, u8)]) -> Events {
@@ -298,8 +344,8 @@ mod tests {
                 FilterChain::new(
                     2,
                     1,
-                    Some(Stc::new(2, 1, 1000, !keep_trail)),
-                    Some(Trail::new(2, 1, 1000)),
+                    Some(Stc::new(2, 1, 1000, !keep_trail).unwrap()),
+                    Some(Trail::new(2, 1, 1000).unwrap()),
                 )
             };
             let whole = make().filter(ev.as_ref()).unwrap();
@@ -329,7 +375,10 @@ mod tests {
             (5000, 0, 0, 0),
             (5100, 0, 0, 0),
         ]);
-        let out = FilterChain::lear(1, 1, 1000).filter(ev.as_ref()).unwrap();
+        let out = FilterChain::lear(1, 1, 1000)
+            .unwrap()
+            .filter(ev.as_ref())
+            .unwrap();
         assert_eq!(out.t, vec![100, 400]);
         assert_eq!(out.p, vec![1, 0]);
     }
@@ -337,7 +386,7 @@ mod tests {
     #[test]
     fn unsorted_input_is_an_error_with_the_global_index() {
         let ev = events(&[(0, 0, 0, 1), (10, 0, 0, 1), (20, 0, 0, 1)]);
-        let mut chain = FilterChain::lear(1, 1, 1000);
+        let mut chain = FilterChain::lear(1, 1, 1000).unwrap();
         let mut out = Events::default();
         chain.filter_into(ev.as_ref(), &mut out).unwrap();
         let back = events(&[(25, 0, 0, 1), (15, 0, 0, 1)]);
@@ -368,7 +417,7 @@ mod tests {
     #[test]
     fn out_of_range_pixels_are_counted_and_dropped() {
         let ev = events(&[(0, 5, 0, 1), (1, 0, 9, 1), (2, 0, 0, 1), (3, 0, 0, 0)]);
-        let mut chain = FilterChain::new(2, 2, None, Some(Trail::new(2, 2, 1000)));
+        let mut chain = FilterChain::new(2, 2, None, Some(Trail::new(2, 2, 1000).unwrap()));
         let out = chain.filter(ev.as_ref()).unwrap();
         assert_eq!(out.t, vec![2, 3]);
         assert_eq!(
@@ -407,13 +456,146 @@ mod tests {
         j == sub.len()
     }
 
+    /// data-formats.md §4.1–4.2 written out plainly, with i64 times and `Option`s per pixel:
+    /// the model that the packed, rebased, fused loop must match. `stc` = (threshold, cut-trail,
+    /// SDK initial state), `trail` = threshold.
+    fn reference(
+        ev: &Events,
+        (w, h): (usize, usize),
+        stc: Option<(i64, bool, bool)>,
+        trail: Option<i64>,
+    ) -> Events {
+        #[derive(Clone, Copy)]
+        struct StcPixel {
+            last_t: Option<i64>,
+            last_p: Option<u8>,
+            armed: bool,
+        }
+        let (_, cut, sdk) = stc.unwrap_or((0, true, true));
+        let fresh = StcPixel {
+            last_t: None,
+            last_p: sdk.then_some(0),
+            armed: sdk && !cut,
+        };
+        let mut stc_px = vec![fresh; w * h];
+        let mut trail_px: Vec<(Option<i64>, u8)> = vec![(None, 0); w * h];
+        let mut out = Events::default();
+        for i in 0..ev.len() {
+            let (t, x, y, p) = (ev.t[i], ev.x[i] as usize, ev.y[i] as usize, ev.p[i]);
+            if x >= w || y >= h {
+                continue;
+            }
+            let mut keep = true;
+            if let Some((thr, cut, _)) = stc {
+                let s = &mut stc_px[y * w + x];
+                if s.last_p == Some(p) {
+                    keep = s.armed && s.last_t.is_some_and(|l| t - l <= thr);
+                    if keep && cut {
+                        s.armed = false;
+                    }
+                } else {
+                    s.armed = true;
+                    s.last_p = Some(p);
+                    keep = false;
+                }
+                s.last_t = Some(t);
+            }
+            if let (true, Some(thr)) = (keep, trail) {
+                let (last_t, last_p) = &mut trail_px[y * w + x];
+                keep = p != *last_p || last_t.is_none_or(|l| t - l >= thr);
+                if keep {
+                    *last_p = p;
+                }
+                *last_t = Some(t);
+            }
+            if keep {
+                out.push(t, x as u16, y as u16, p);
+            }
+        }
+        out
+    }
+
+    /// Streams on a 3×2 sensor with pixels off it (x = 3, y = 2), mostly short gaps and some of
+    /// up to 2^31 µs (so the relative times rebase, often by more than their 2^29 µs span).
+    fn arb_gappy_stream() -> impl Strategy<Value = Events> {
+        let gap = prop_oneof![8 => 0i64..1500, 1 => 0i64..(1 << 31)];
+        (
+            -(1i64 << 40)..(1 << 40),
+            prop::collection::vec((gap, 0u16..4, 0u16..3, 0u8..2), 0..300),
+        )
+            .prop_map(|(t0, v)| {
+                let mut t = t0;
+                let mut e = Events::default();
+                for (dt, x, y, p) in v {
+                    t += dt;
+                    e.push(t, x, y, p);
+                }
+                e
+            })
+    }
+
+    fn arb_threshold() -> impl Strategy<Value = i64> {
+        prop_oneof![4 => 0i64..2000, 1 => MAX_THRESHOLD_US - 3..=MAX_THRESHOLD_US]
+    }
+
     proptest! {
+        #[test]
+        fn every_chain_matches_the_plain_model(
+            ev in arb_gappy_stream(),
+            stc in prop::option::of((arb_threshold(), any::<bool>(), any::<bool>())),
+            trail in prop::option::of(arb_threshold()),
+            cut_at in 0usize..300,
+        ) {
+            let make = || FilterChain::new(
+                3, 2,
+                stc.map(|(thr, cut, sdk)| Stc::new(3, 2, thr, cut).unwrap().with_sdk_initial_state(sdk)),
+                trail.map(|thr| Trail::new(3, 2, thr).unwrap()),
+            );
+            let want = reference(&ev, (3, 2), stc, trail);
+            prop_assert_eq!(&make().filter(ev.as_ref()).unwrap(), &want);
+            // Two chunks give the same.
+            let cut_at = cut_at.min(ev.len());
+            let mut chain = make();
+            let mut out = Events::default();
+            chain.filter_into(ev.slice(0..cut_at), &mut out).unwrap();
+            chain.filter_into(ev.slice(cut_at..ev.len()), &mut out).unwrap();
+            prop_assert_eq!(&out, &want);
+        }
+
+        #[test]
+        fn a_chain_continues_from_filters_that_saw_events(
+            ev in arb_gappy_stream(),
+            stc_thr in arb_threshold(),
+            trail_thr in arb_threshold(),
+            cut in any::<bool>(),
+            cut_at in 0usize..300,
+        ) {
+            // Events before `cut_at` go through the filters one by one (Trail sees what STC
+            // passes), the rest through a chain made from them: its table is the two merged.
+            let mut stc = Stc::new(3, 2, stc_thr, cut).unwrap();
+            let mut trail = Trail::new(3, 2, trail_thr).unwrap();
+            let cut_at = cut_at.min(ev.len());
+            let mut out = Events::default();
+            for i in 0..cut_at {
+                let (t, x, y, p) = (ev.t[i], ev.x[i], ev.y[i], ev.p[i]);
+                if x < 3 && y < 2 {
+                    let idx = y as usize * 3 + x as usize;
+                    if stc.accept(idx, t, p) && trail.accept(idx, t, p) {
+                        out.push(t, x, y, p);
+                    }
+                }
+            }
+            let mut chain = FilterChain::new(3, 2, Some(stc), Some(trail));
+            chain.filter_into(ev.slice(cut_at..ev.len()), &mut out).unwrap();
+            prop_assert_eq!(out, reference(&ev, (3, 2), Some((stc_thr, cut, true)), Some(trail_thr)));
+        }
+
         #[test]
         fn output_is_a_subsequence(ev in arb_stream(), cut in any::<bool>(), stc in any::<bool>(), trail in any::<bool>(), sdk in any::<bool>()) {
             let mut chain = FilterChain::new(
                 3, 2,
-                stc.then(|| Stc::new(3, 2, 1000, cut).with_sdk_initial_state(sdk)),
-                trail.then(|| Trail::new(3, 2, 1000)),
+                stc.then(|| Stc::new(3, 2, 1000, cut).unwrap().with_sdk_initial_state(sdk)),
+                trail.then(|| Trail::new(3, 2, 1000).unwrap()),
             );
             let out = chain.filter(ev.as_ref()).unwrap();
             prop_assert!(is_subsequence(&out, &ev));
@@ -423,7 +605,7 @@ mod tests {
         #[test]
         #[allow(clippy::needless_range_loop)] // indexes four parallel columns
         fn cut_trail_passes_at_most_one_event_per_polarity_run(ev in arb_stream(), sdk in any::<bool>()) {
-            let mut chain = FilterChain::new(3, 2, Some(Stc::new(3, 2, 1000, true).with_sdk_initial_state(sdk)), None);
+            let mut chain = FilterChain::new(3, 2, Some(Stc::new(3, 2, 1000, true).unwrap().with_sdk_initial_state(sdk)), None);
             let out = chain.filter(ev.as_ref()).unwrap();
             // Per pixel, number the same-polarity runs of the input; each run may have one survivor.
             let mut run_id = std::collections::HashMap::new();
@@ -449,7 +631,7 @@ mod tests {
 
         #[test]
         fn any_chunking_equals_one_chunk(ev in arb_stream(), cuts in prop::collection::vec(0usize..200, 0..4), cut in any::<bool>()) {
-            let make = || FilterChain::new(3, 2, Some(Stc::new(3, 2, 1000, cut)), Some(Trail::new(3, 2, 1000)));
+            let make = || FilterChain::new(3, 2, Some(Stc::new(3, 2, 1000, cut).unwrap()), Some(Trail::new(3, 2, 1000).unwrap()));
             let whole = make().filter(ev.as_ref()).unwrap();
             let mut points: Vec<usize> = cuts.into_iter().map(|c| c.min(ev.len())).collect();
             points.push(0);

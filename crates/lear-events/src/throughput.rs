@@ -55,8 +55,8 @@ pub fn measure(events: &Events, repeat: usize) -> Vec<StageTiming> {
         let mut c = FilterChain::new(
             w,
             h,
-            stc.then(|| Stc::new(w, h, 10_000, cut)),
-            trail.then(|| Trail::new(w, h, 10_000)),
+            stc.then(|| Stc::new(w, h, 10_000, cut).expect("10 ms is a valid threshold")),
+            trail.then(|| Trail::new(w, h, 10_000).expect("10 ms is a valid threshold")),
         );
         c.filter(events.as_ref()).map(|e| e.len()).unwrap_or(0)
     };
