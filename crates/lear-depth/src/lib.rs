@@ -6,7 +6,8 @@
 //! - [`projection`]: points to visible integer pixels (§4.2).
 //! - [`zbuffer`]: the deterministic z-buffer depth and index images (§4.3).
 //! - [`occlusion`]: the CMRNet / I2D-Loc occlusion filter (§4.4).
-//! - [`render`]: projection → z-buffer → occlusion for one view (§4.2–§4.4).
+//! - [`render`]: projection → z-buffer → occlusion for one view (§4.2–§4.4), and the
+//!   [`DepthRenderer`] that keeps its buffers between views.
 //! - [`gt_flow`]: the GT flow and the network's depth input (§4.5).
 //! - [`crop`]: the train / test crops and the principal-point shift (§4.8).
 //! - [`synthetic`]: seeded synthetic point maps for benchmarks.
@@ -37,10 +38,10 @@ pub use edges::{
 };
 pub use gt_flow::{GtFlow, depth_input, gt_flow};
 pub use image::{DepthImage, FlowImage, Image, IndexImage, NO_POINT, ShapeError};
-pub use occlusion::{OcclusionParams, occlusion_filter};
+pub use occlusion::{OcclusionParams, OcclusionScratch, occlusion_filter, occlusion_filter_into};
 pub use pointmap::{
     PcdAttributes, PcdFields, PointMap, PointMapError, read_npy, read_pcd, read_ply, read_point_map, write_pcd_binary,
 };
 pub use projection::{PixelDepth, project_points, visibility_mask};
-pub use render::render_view;
-pub use zbuffer::{ZBUFFER_INIT_DEPTH, ZBuffer, render_zbuffer};
+pub use render::{DepthRenderer, render_view};
+pub use zbuffer::{ZBUFFER_INIT_DEPTH, ZBuffer, ZBufferScratch, render_zbuffer, render_zbuffer_into};

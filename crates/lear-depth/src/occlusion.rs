@@ -90,7 +90,7 @@ fn filter_with(
     output: &mut ZBuffer,
 ) {
     let (width, height) = (input.width(), input.height());
-    resize_like(output, width, height);
+    output.set_size(width, height);
     if width == 0 || height == 0 {
         return;
     }
@@ -105,18 +105,6 @@ fn filter_with(
         .for_each(|(row, (depth_out, index_out))| {
             kernel::filter_row(backend, rays, params, row, input.depth.row(row), input.index.row(row), depth_out, index_out);
         });
-}
-
-/// Gives `zbuffer` the size `width × height` without freeing its buffers (contents unspecified).
-pub(crate) fn resize_like(zbuffer: &mut ZBuffer, width: usize, height: usize) {
-    for (w, h) in [
-        (&mut zbuffer.depth.width, &mut zbuffer.depth.height),
-        (&mut zbuffer.index.width, &mut zbuffer.index.height),
-    ] {
-        (*w, *h) = (width, height);
-    }
-    zbuffer.depth.data.resize(width * height, 0.0);
-    zbuffer.index.data.resize(width * height, crate::NO_POINT);
 }
 
 #[cfg(test)]

@@ -2,7 +2,7 @@
 //! (lear-reference.md §4.2) producing the integer-pixel input of the z-buffer.
 
 use lear_geom::PinholeCamera;
-use nalgebra::{Isometry3, Point3};
+use nalgebra::{Isometry3, Point3, Rotation3, Vector3};
 use rayon::prelude::*;
 
 /// A visible point at its integer pixel (row ⌊v⌋, col ⌊u⌋) with its depth Z (metres) and the
@@ -22,6 +22,29 @@ pub struct PixelDepth {
 /// Points with more entries than this cannot be given their position as an `i32` index.
 pub const MAX_POINTS: usize = i32::MAX as usize;
 
+/// The per-point projection of §4.2 for one pose, shared by [`project_points`] and the fused
+/// projection + z-buffer of [`DepthRenderer`](crate::DepthRenderer), so both give the same
+/// pixels bit for bit. Geometry runs in f64.
+pub(crate) struct Projector<'a> {
+    camera: &'a PinholeCamera,
+    // The rotation as a matrix: 9 multiply-adds per point instead of a quaternion rotation.
+    rot: Rotation3<f64>,
+    t: Vector3<f64>,
+}
+
+impl<'a> Projector<'a> {
+    pub(crate) fn new(camera: &'a PinholeCamera, cam_from_b: &Isometry3<f64>) -> Self {
+        Projector { camera, rot: cam_from_b.rotation.to_rotation_matrix(), t: cam_from_b.translation.vector }
+    }
+
+    /// (row ⌊v⌋, col ⌊u⌋, Z as f32) of a visible point (official rule), else `None`.
+    #[inline(always)]
+    pub(crate) fn pixel(&self, p: &Point3<f32>) -> Option<(u32, u32, f32)> {
+        let p_cam = self.rot * Point3::new(p.x as f64, p.y as f64, p.z as f64) + self.t;
+        self.camera.project_to_pixel(&p_cam).map(|(px, z)| (px.row as u32, px.col as u32, z as f32))
+    }
+}
+
 /// Transforms `points` (frame `b`) by `cam_from_b` and keeps the visible ones by the official
 /// rule ([`PinholeCamera::project`]: Z ≥ 0, 0.1 ≤ u < W, 0.1 ≤ v < H; Z = 0 never passes), in
 /// original point order, each with its position in `points` as index. Geometry runs in f64.
@@ -32,10 +55,8 @@ pub fn project_points(
     points: &[Point3<f32>],
 ) -> Vec<PixelDepth> {
     let points = &points[..points.len().min(MAX_POINTS)];
-    // The rotation as a matrix: 9 multiply-adds per point instead of a quaternion rotation.
-    let rot = cam_from_b.rotation.to_rotation_matrix();
-    let t = cam_from_b.translation.vector;
-    let (rot, t) = (&rot, &t);
+    let projector = Projector::new(camera, cam_from_b);
+    let projector = &projector;
     // Chunks keep the output in point order while running on all cores.
     points
         .par_chunks(16 * 1024)
@@ -43,11 +64,10 @@ pub fn project_points(
         .flat_map_iter(|(chunk, pts)| {
             let base = chunk * 16 * 1024;
             pts.iter().enumerate().filter_map(move |(i, p)| {
-                let p_cam = rot * Point3::new(p.x as f64, p.y as f64, p.z as f64) + t;
-                camera.project_to_pixel(&p_cam).map(|(px, z)| PixelDepth {
-                    row: px.row as u32,
-                    col: px.col as u32,
-                    depth: z as f32,
+                projector.pixel(p).map(|(row, col, depth)| PixelDepth {
+                    row,
+                    col,
+                    depth,
                     index: (base + i) as i32,
                 })
             })

@@ -42,77 +42,139 @@ impl ZBuffer {
     pub fn height(&self) -> usize {
         self.depth.height
     }
+
+    /// Gives both images the size `width × height`, keeping their buffers (contents
+    /// unspecified until overwritten).
+    pub(crate) fn set_size(&mut self, width: usize, height: usize) {
+        (self.depth.width, self.depth.height) = (width, height);
+        (self.index.width, self.index.height) = (width, height);
+        self.depth.data.resize(width * height, 0.0);
+        self.index.data.resize(width * height, NO_POINT);
+    }
 }
 
 /// Sort key: depth bits (monotone for positive floats) high, signed index (offset to unsigned)
 /// low, so `min` picks the nearest point and then the lower index.
+#[inline(always)]
 fn key(depth: f32, index: i32) -> u64 {
     ((depth.to_bits() as u64) << 32) | (index as i64 - i32::MIN as i64) as u64
 }
 
 const EMPTY_KEY: u64 = u64::MAX;
 
+/// Below this many points per thread the z-buffer runs on one thread (one key image).
+const MIN_POINTS_PER_THREAD: usize = 64 * 1024;
+
+/// Reusable buffers of [`render_zbuffer_into`]: one private key image (depth bits and index
+/// packed in a `u64`) per rayon thread. Start with `ZBufferScratch::default()`; the contents
+/// between calls carry no meaning.
+#[derive(Clone, Debug, Default)]
+pub struct ZBufferScratch {
+    keys: Vec<Vec<u64>>,
+}
+
+impl ZBufferScratch {
+    /// Splits `len` points into one chunk per rayon thread (at least
+    /// [`MIN_POINTS_PER_THREAD`] each) and readies one empty key image of `pixels` pixels per
+    /// chunk. Returns the chunk length and the key images.
+    pub(crate) fn ready(&mut self, len: usize, pixels: usize) -> (usize, &mut [Vec<u64>]) {
+        let threads = rayon::current_num_threads().max(1);
+        let chunk = len.div_ceil(threads).max(MIN_POINTS_PER_THREAD);
+        let chunks = len.div_ceil(chunk).max(1);
+        self.keys.resize_with(chunks, Vec::new);
+        self.keys[..chunks].par_iter_mut().for_each(|keys| {
+            keys.clear();
+            keys.resize(pixels, EMPTY_KEY);
+        });
+        (chunk, &mut self.keys[..chunks])
+    }
+}
+
+/// Enters one point into a key image of `width × height` (§4.3): kept when the pixel is inside
+/// and the depth is a number in (0, 1000) m ([`ZBUFFER_INIT_DEPTH`]); the pixel keeps the
+/// smallest (depth, index).
+#[inline(always)]
+pub(crate) fn scatter(keys: &mut [u64], width: usize, height: usize, row: usize, col: usize, depth: f32, index: i32) {
+    let bad_depth = depth.is_nan() || depth <= 0.0 || depth >= ZBUFFER_INIT_DEPTH;
+    if row >= height || col >= width || bad_depth {
+        return;
+    }
+    let slot = &mut keys[row * width + col];
+    *slot = (*slot).min(key(depth, index));
+}
+
+/// Merges the per-thread key images by minimum (order-independent, so deterministic whatever
+/// the split) and decodes them into `out`'s depth and index images.
+pub(crate) fn resolve(keys: &[Vec<u64>], width: usize, height: usize, out: &mut ZBuffer) {
+    out.set_size(width, height);
+    const PIXELS_PER_TASK: usize = 16 * 1024;
+    out.depth
+        .data
+        .par_chunks_mut(PIXELS_PER_TASK)
+        .zip(out.index.data.par_chunks_mut(PIXELS_PER_TASK))
+        .enumerate()
+        .for_each(|(task, (depth, index))| {
+            let base = task * PIXELS_PER_TASK;
+            for (i, (d, idx)) in depth.iter_mut().zip(index.iter_mut()).enumerate() {
+                let k = keys.iter().fold(EMPTY_KEY, |k, buf| k.min(buf[base + i]));
+                (*d, *idx) = if k == EMPTY_KEY {
+                    (0.0, NO_POINT)
+                } else {
+                    (f32::from_bits((k >> 32) as u32), ((k & 0xffff_ffff) as i64 + i32::MIN as i64) as i32)
+                };
+            }
+        });
+}
+
 /// Renders the z-buffer of `points` into a `width × height` image (§4.3). Deterministic and
 /// independent of the point order: each pixel gets the smallest depth, and the index of the
 /// point with that depth (ties: lower index). Points outside the image, with depth ≤ 0 or NaN,
 /// or at ≥ 1000 m ([`ZBUFFER_INIT_DEPTH`]) are ignored. Runs on all rayon threads (one private
-/// buffer per chunk of points, merged by minimum).
+/// buffer per chunk of points, merged by minimum). Allocates its buffers; a loop over many
+/// images should use [`render_zbuffer_into`].
 pub fn render_zbuffer(width: usize, height: usize, points: &[PixelDepth]) -> ZBuffer {
-    // Each thread keeps its own key buffer over a chunk of points (plain, not atomic), then
-    // the buffers are merged by minimum: the minimum is order-independent, so the result is
-    // deterministic whatever the split.
-    let threads = rayon::current_num_threads().max(1);
-    let chunk = points.len().div_ceil(threads).max(64 * 1024);
-    let scatter = |pts: &[PixelDepth]| -> Vec<u64> {
-        let mut keys = vec![EMPTY_KEY; width * height];
-        for p in pts {
-            let (row, col) = (p.row as usize, p.col as usize);
-            let bad_depth = p.depth.is_nan() || p.depth <= 0.0 || p.depth >= ZBUFFER_INIT_DEPTH;
-            if row >= height || col >= width || bad_depth {
-                continue;
+    let mut out = ZBuffer::empty(0, 0);
+    render_zbuffer_into(width, height, points, &mut ZBufferScratch::default(), &mut out);
+    out
+}
+
+/// [`render_zbuffer`] writing into `out` (resized, old contents replaced) and reusing
+/// `scratch`: no allocation once both have held an image of this size.
+pub fn render_zbuffer_into(
+    width: usize,
+    height: usize,
+    points: &[PixelDepth],
+    scratch: &mut ZBufferScratch,
+    out: &mut ZBuffer,
+) {
+    let (chunk, keys) = scratch.ready(points.len(), width * height);
+    points.par_chunks(chunk).zip(keys.par_iter_mut()).for_each(|(pts, keys)| {
+        for (i, p) in pts.iter().enumerate() {
+            // The key image is larger than the L2 cache and the pixels are random: ask for the
+            // slot of a point a little ahead, so its cache miss overlaps this point's work.
+            if let Some(ahead) = pts.get(i + PREFETCH_DISTANCE) {
+                prefetch(keys, ahead.row as usize * width + ahead.col as usize);
             }
-            let slot = &mut keys[row * width + col];
-            *slot = (*slot).min(key(p.depth, p.index));
+            scatter(keys, width, height, p.row as usize, p.col as usize, p.depth, p.index);
         }
-        keys
-    };
-    let keys = if points.len() <= chunk {
-        scatter(points)
-    } else {
-        points
-            .par_chunks(chunk)
-            .map(scatter)
-            .reduce_with(|mut a, b| {
-                a.iter_mut().zip(&b).for_each(|(x, y)| *x = (*x).min(*y));
-                a
-            })
-            .unwrap_or_else(|| vec![EMPTY_KEY; width * height])
-    };
-    let (depth, index): (Vec<f32>, Vec<i32>) = keys
-        .into_par_iter()
-        .map(|k| {
-            if k == EMPTY_KEY {
-                (0.0, NO_POINT)
-            } else {
-                (
-                    f32::from_bits((k >> 32) as u32),
-                    ((k & 0xffff_ffff) as i64 + i32::MIN as i64) as i32,
-                )
-            }
-        })
-        .unzip();
-    ZBuffer {
-        depth: DepthImage {
-            width,
-            height,
-            data: depth,
-        },
-        index: IndexImage {
-            width,
-            height,
-            data: index,
-        },
+    });
+    resolve(keys, width, height, out);
+}
+
+/// How many points ahead [`prefetch`] is asked for (measured: 16–32 work alike here).
+pub(crate) const PREFETCH_DISTANCE: usize = 24;
+
+/// A cache prefetch hint for `keys[slot]`; nothing for a slot outside `keys` (such a point is
+/// skipped by [`scatter`]) or on targets without one.
+#[inline(always)]
+pub(crate) fn prefetch(keys: &[u64], slot: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(k) = keys.get(slot) {
+        // SAFETY: a prefetch has no effect on memory or program state; the pointer is valid.
+        unsafe { std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>((k as *const u64).cast()) }
     }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (keys, slot);
 }
 
 #[cfg(test)]
