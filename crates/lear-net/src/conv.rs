@@ -4,8 +4,10 @@
 //! helpers write PyTorch's out so that a model trained from scratch starts like the official one.
 
 use burn::nn::conv::{Conv2d, Conv2dConfig};
+use burn::tensor::module::conv2d as conv2d_op;
+use burn::tensor::ops::ConvOptions;
 use burn::nn::{Initializer, PaddingConfig2d};
-use burn::tensor::Device;
+use burn::tensor::{Device, Tensor};
 
 /// How a convolution is initialised.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -44,6 +46,67 @@ pub fn conv2d(
     conv
 }
 
+/// `conv` applied to `x` ([B, C, H, W]): PyTorch's `nn.Conv2d.forward`.
+///
+/// Every convolution of the networks goes through here. On plain (non-autodiff) f32 Flex tensors
+/// it runs [`crate::flex_conv`]'s im2col + gemm path, about twice as fast at LEAR's sizes as
+/// burn-flex's own; anything else (training, LibTorch) uses burn's `Conv2d::forward`.
+pub fn forward(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
+    #[cfg(feature = "flex")]
+    let x = match crate::flex_conv::try_conv2d(conv, x) {
+        Ok(y) => return y,
+        Err(x) => x,
+    };
+    conv.forward(x)
+}
+
+/// Several convolutions of the same input with the same kernel, stride and padding, run as one
+/// convolution whose output channels are theirs stacked (each output channel is computed exactly
+/// as alone). The SepConvGRU's update and reset gates read the same [h, x] (§2.4), so one larger
+/// product replaces two smaller ones. Differentiable: the stacked weight is a `cat` of theirs.
+///
+/// Panics if `convs` is empty or their geometries differ (a programming error, not input data).
+pub fn forward_stacked(convs: &[&Conv2d], x: Tensor<4>) -> Vec<Tensor<4>> {
+    let first = convs.first().expect("forward_stacked needs at least one convolution");
+    assert!(
+        convs.iter().all(|c| c.kernel_size == first.kernel_size
+            && c.stride == first.stride
+            && c.dilation == first.dilation
+            && c.groups == first.groups
+            && c.padding == first.padding
+            && c.bias.is_some() == first.bias.is_some()),
+        "forward_stacked: the convolutions differ in geometry"
+    );
+    let (top, left, bottom, right) = match first.padding {
+        PaddingConfig2d::Explicit(top, left, bottom, right) => (top, left, bottom, right),
+        PaddingConfig2d::Valid => (0, 0, 0, 0),
+        // "Same" depends on the input size: not worth stacking, run them one by one.
+        PaddingConfig2d::Same => return convs.iter().map(|c| forward(c, x.clone())).collect(),
+    };
+    let widths: Vec<usize> = convs.iter().map(|c| c.weight.dims()[0]).collect();
+    let weight = Tensor::cat(convs.iter().map(|c| c.weight.val()).collect(), 0);
+    let bias = first.bias.as_ref().map(|_| Tensor::cat(convs.iter().filter_map(|c| c.bias.as_ref().map(|b| b.val())).collect(), 0));
+    #[cfg(feature = "flex")]
+    let x = crate::flex_conv::try_conv2d_with(first, weight.clone(), bias.clone(), x);
+    #[cfg(feature = "flex")]
+    let y = match x {
+        Ok(y) => y,
+        Err(x) => conv2d_op(x, weight, bias, ConvOptions::new_with_padding(first.stride, [(top, bottom), (left, right)], first.dilation, first.groups)),
+    };
+    #[cfg(not(feature = "flex"))]
+    let y = conv2d_op(x, weight, bias, ConvOptions::new_with_padding(first.stride, [(top, bottom), (left, right)], first.dilation, first.groups));
+    let [b, _, h, w] = y.dims();
+    let mut start = 0;
+    widths
+        .into_iter()
+        .map(|width| {
+            let part = y.clone().slice([0..b, start..start + width, 0..h, 0..w]);
+            start += width;
+            part
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -65,5 +128,19 @@ mod tests {
         let bound = 1.0 / 80f32.sqrt();
         assert!(w.iter().all(|v| v.abs() <= bound));
         assert!(w.iter().any(|v| v.abs() > 0.8 * bound));
+    }
+
+    #[test]
+    fn stacked_convolutions_equal_the_separate_ones() {
+        use burn::tensor::Distribution;
+        let device = crate::test_device();
+        let a = conv2d(6, 4, [1, 5], 1, [0, 2], ConvInit::PytorchDefault, &device);
+        let b = conv2d(6, 3, [1, 5], 1, [0, 2], ConvInit::PytorchDefault, &device);
+        let x = Tensor::<4>::random([1, 6, 7, 9], Distribution::Normal(0.0, 1.0), &device);
+        let parts = forward_stacked(&[&a, &b], x.clone());
+        for (part, conv) in parts.into_iter().zip([&a, &b]) {
+            let err = (part - conv.forward(x.clone())).abs().max().into_scalar::<f32>();
+            assert!(err < 1e-5, "{err}");
+        }
     }
 }

@@ -59,7 +59,7 @@ pub fn vgg_stage_forward(stage: &[Option<Conv2d>], x: Tensor<4>) -> Tensor<4> {
         x = max_pool2d(x, MaxPoolOptions::new([2, 2]));
     }
     for conv in stage.iter().flatten() {
-        x = relu(conv.forward(x));
+        x = relu(crate::conv::forward(conv, x));
     }
     x
 }
@@ -269,9 +269,9 @@ impl DecoderEdgeRef<'_> {
             .scores
             .iter()
             .zip(maps)
-            .map(|(conv, map)| resize_bilinear(conv.forward(map.clone()), features.input_size))
+            .map(|(conv, map)| resize_bilinear(crate::conv::forward(conv, map.clone()), features.input_size))
             .collect();
-        self.combine.forward(Tensor::cat(sides, 1))
+        crate::conv::forward(self.combine, Tensor::cat(sides, 1))
     }
 }
 

@@ -145,14 +145,21 @@ impl BackboneEvent {
     /// One iteration (§2.2 step 2): detach coords1, look up the correlation, update, add Δ,
     /// upsample convexly.
     pub fn step(&self, rec: &Recurrence, state: IterState) -> IterOutput {
+        let (corr, net, coords1) = self.advance(rec, state);
+        let up_mask = self.update_block.up_mask(net.clone());
+        let flow8 = coords1.clone() - rec.coords0.clone();
+        let flow_up = convex_upsample(flow8.clone(), up_mask.clone());
+        IterOutput { corr, up_mask, state: IterState { coords1, net }, flow8, flow_up }
+    }
+
+    /// [`Self::step`] without the mask head and the upsampling: (the correlation, the new hidden
+    /// state, the new coords1).
+    fn advance(&self, rec: &Recurrence, state: IterState) -> (Tensor<4>, Tensor<4>, Tensor<4>) {
         let coords1 = state.coords1.detach();
         let corr = rec.pyramid.lookup(coords1.clone(), self.config.corr_radius);
         let flow = coords1.clone() - rec.coords0.clone();
-        let update = self.update_block.forward(state.net, rec.inp.clone(), corr.clone(), flow);
-        let coords1 = coords1 + update.delta_flow;
-        let flow8 = coords1.clone() - rec.coords0.clone();
-        let flow_up = convex_upsample(flow8.clone(), update.up_mask.clone());
-        IterOutput { corr, up_mask: update.up_mask, state: IterState { coords1, net: update.net }, flow8, flow_up }
+        let (net, delta_flow) = self.update_block.forward_flow(state.net, rec.inp.clone(), corr.clone(), flow);
+        (corr, net, coords1 + delta_flow)
     }
 
     /// The whole network: `iters` iterations (12 in training, 24 at test time). With `keep_all`
@@ -168,7 +175,13 @@ impl BackboneEvent {
         let (rec, mut state) = self.start(&encoded);
         let mut flow_up_all = Vec::new();
         let mut last = None;
-        for _ in 0..iters {
+        for i in 0..iters {
+            if !keep_all && i + 1 < iters {
+                // Nobody reads this iteration's full-resolution flow: skip its mask and upsampling.
+                let (_, net, coords1) = self.advance(&rec, state);
+                state = IterState { coords1, net };
+                continue;
+            }
             let out = self.step(&rec, state);
             state = out.state.clone();
             if keep_all {

@@ -12,7 +12,7 @@ use burn::nn::{BatchNormConfig, InstanceNormConfig};
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor};
 
-use crate::conv::{ConvInit, conv2d};
+use crate::conv::{self, ConvInit, conv2d};
 
 /// Normalisation of a RAFT block (§2.1 "Norm layers").
 #[derive(Config, Debug, Copy, PartialEq, Eq)]
@@ -103,11 +103,11 @@ pub struct ResidualBlock {
 impl ResidualBlock {
     /// `x`: [N, in_planes, H, W] → [N, planes, ⌈H/stride⌉, ⌈W/stride⌉].
     pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
-        let y = relu(self.norm1.forward(self.conv1.forward(x.clone())));
-        let y = relu(self.norm2.forward(self.conv2.forward(y)));
+        let y = relu(self.norm1.forward(conv::forward(&self.conv1, x.clone())));
+        let y = relu(self.norm2.forward(conv::forward(&self.conv2, y)));
         let shortcut = match (&self.downsample, &self.norm3) {
-            (Some(conv), Some(norm)) => norm.forward(conv.forward(x)),
-            (Some(conv), None) => conv.forward(x),
+            (Some(down), Some(norm)) => norm.forward(conv::forward(down, x)),
+            (Some(down), None) => conv::forward(down, x),
             (None, _) => x,
         };
         relu(shortcut + y)
@@ -169,7 +169,7 @@ pub struct BasicEncoder {
 impl BasicEncoder {
     /// Stem: `x` [N, in, H, W] → ReLU(norm1(conv1(x))) [N, w0, H/2, W/2].
     pub fn stem(&self, x: Tensor<4>) -> Tensor<4> {
-        relu(self.norm1.forward(self.conv1.forward(x)))
+        relu(self.norm1.forward(conv::forward(&self.conv1, x)))
     }
 
     /// layer1: [N, w0, H/2, W/2] → [N, w0, H/2, W/2].
@@ -189,7 +189,7 @@ impl BasicEncoder {
 
     /// Head: conv2 (1×1), [N, w2, H/8, W/8] → [N, out, H/8, W/8].
     pub fn head(&self, x: Tensor<4>) -> Tensor<4> {
-        self.conv2.forward(x)
+        conv::forward(&self.conv2, x)
     }
 
     /// Whole encoder: [N, in, H, W] → [N, out, H/8, W/8] (H, W multiples of 8).

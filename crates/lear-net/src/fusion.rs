@@ -107,7 +107,7 @@ impl EncoderEdgeFusion {
     pub fn forward(&self, x: Tensor<4>) -> (Tensor<4>, EdgeFeatures) {
         let [_, _, h, w] = x.dims();
         let x_edge = (x.clone() + 1.0) / 2.0 * 255.0;
-        let flow1 = relu(self.norm1.forward(self.flow_layer1.forward(x)));
+        let flow1 = relu(self.norm1.forward(crate::conv::forward(&self.flow_layer1, x)));
         let e1 = vgg_stage_forward(&self.edge_layer1, x_edge);
 
         let flow2 = blocks(&self.flow_layer2, flow1);
@@ -122,7 +122,7 @@ impl EncoderEdgeFusion {
         let edge4 = vgg_stage_forward(&self.edge_layer4, e3.clone());
         let (flow4, e4) = fuse(&self.fusion3_flow, &self.fusion3_edge, flow4, edge4);
 
-        let f_d = self.flow_layer5.forward(flow4);
+        let f_d = crate::conv::forward(&self.flow_layer5, flow4);
         let e5 = vgg_stage_forward(&self.edge_layer5, e4.clone());
         (f_d, EdgeFeatures { input_size: [h, w], e1, e2, e3, e4, e5 })
     }
@@ -135,7 +135,7 @@ fn blocks(layer: &[ResidualBlock], x: Tensor<4>) -> Tensor<4> {
 /// One CFF fusion: both branches read concat(flow, edge) through their own 1×1 conv.
 fn fuse(to_flow: &Conv2d, to_edge: &Conv2d, flow: Tensor<4>, edge: Tensor<4>) -> (Tensor<4>, Tensor<4>) {
     let both = Tensor::cat(vec![flow, edge], 1);
-    (to_flow.forward(both.clone()), to_edge.forward(both))
+    (crate::conv::forward(to_flow, both.clone()), crate::conv::forward(to_edge, both))
 }
 
 #[cfg(test)]

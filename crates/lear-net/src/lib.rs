@@ -30,6 +30,8 @@ pub mod error;
 pub mod evloc;
 pub mod extractor;
 pub mod formula;
+#[cfg(feature = "flex")]
+mod flex_conv;
 pub mod fusion;
 pub mod import;
 pub mod lear;

@@ -11,7 +11,7 @@ use burn::tensor::activation::{relu, sigmoid, tanh};
 use burn::tensor::{Device, Tensor};
 
 use crate::config::NetConfig;
-use crate::conv::{ConvInit, conv2d};
+use crate::conv::{self, ConvInit, conv2d};
 
 const INIT: ConvInit = ConvInit::PytorchDefault;
 
@@ -69,9 +69,10 @@ impl SepConvGRU {
 
 fn gru_pass(convz: &Conv2d, convr: &Conv2d, convq: &Conv2d, h: Tensor<4>, x: Tensor<4>) -> Tensor<4> {
     let hx = Tensor::cat(vec![h.clone(), x.clone()], 1);
-    let z = sigmoid(convz.forward(hx.clone()));
-    let r = sigmoid(convr.forward(hx));
-    let q = tanh(convq.forward(Tensor::cat(vec![r * h.clone(), x], 1)));
+    let mut gates = conv::forward_stacked(&[convz, convr], hx).into_iter();
+    let (Some(z), Some(r)) = (gates.next(), gates.next()) else { unreachable!("two convolutions give two outputs") };
+    let (z, r) = (sigmoid(z), sigmoid(r));
+    let q = tanh(conv::forward(convq, Tensor::cat(vec![r * h.clone(), x], 1)));
     // (1 − z)·h + z·q, written as h + z·(q − h): one fewer full-size temporary.
     h.clone() + z * (q - h)
 }
@@ -108,9 +109,9 @@ impl BasicMotionEncoder {
 
     /// `flow` [N, 2, H, W] (1/8 px), `corr` [N, corr channels, H, W] → [N, motion_dim, H, W].
     pub fn forward(&self, flow: Tensor<4>, corr: Tensor<4>) -> Tensor<4> {
-        let cor = relu(self.convc2.forward(relu(self.convc1.forward(corr))));
-        let flo = relu(self.convf2.forward(relu(self.convf1.forward(flow.clone()))));
-        let out = relu(self.conv.forward(Tensor::cat(vec![cor, flo], 1)));
+        let cor = relu(conv::forward(&self.convc2, relu(conv::forward(&self.convc1, corr))));
+        let flo = relu(conv::forward(&self.convf2, relu(conv::forward(&self.convf1, flow.clone()))));
+        let out = relu(conv::forward(&self.conv, Tensor::cat(vec![cor, flo], 1)));
         Tensor::cat(vec![out, flow], 1)
     }
 }
@@ -135,7 +136,7 @@ impl FlowHead {
 
     /// [N, input, H, W] → [N, 2, H, W].
     pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
-        self.conv2.forward(relu(self.conv1.forward(x)))
+        conv::forward(&self.conv2, relu(conv::forward(&self.conv1, x)))
     }
 }
 
@@ -195,12 +196,24 @@ impl BasicUpdateBlock {
     /// `net` [N, hidden], `inp` [N, context], `corr` [N, corr channels], `flow` [N, 2]
     /// (all × H × W at 1/8) → new hidden state, 0.25·mask and Δ.
     pub fn forward(&self, net: Tensor<4>, inp: Tensor<4>, corr: Tensor<4>, flow: Tensor<4>) -> UpdateOutput {
+        let (net, delta_flow) = self.forward_flow(net, inp, corr, flow);
+        let up_mask = self.up_mask(net.clone());
+        UpdateOutput { net, up_mask, delta_flow }
+    }
+
+    /// [`Self::forward`] without the mask head: (new hidden state, Δ). The mask only serves the
+    /// convex upsampling, so an iteration whose full-resolution flow nobody reads skips it.
+    pub fn forward_flow(&self, net: Tensor<4>, inp: Tensor<4>, corr: Tensor<4>, flow: Tensor<4>) -> (Tensor<4>, Tensor<4>) {
         let motion = self.encoder.forward(flow, corr);
         let x = Tensor::cat(vec![inp, motion], 1);
         let net = self.gru.forward(net, x);
         let delta_flow = self.flow_head.forward(net.clone());
-        let up_mask = self.mask.conv2.forward(relu(self.mask.conv1.forward(net.clone()))) * 0.25;
-        UpdateOutput { net, up_mask, delta_flow }
+        (net, delta_flow)
+    }
+
+    /// The mask head on the new hidden state `net`: 0.25 · mask [N, 576, H, W].
+    pub fn up_mask(&self, net: Tensor<4>) -> Tensor<4> {
+        conv::forward(&self.mask.conv2, relu(conv::forward(&self.mask.conv1, net))) * 0.25
     }
 }
 
