@@ -7,7 +7,7 @@
 //!   window rule of §6.2 (with its `idx_cur` quirk as an option).
 //! - [`stc`], [`trail`]: the Spatio-Temporal Contrast and Trail filters of data-formats.md
 //!   §4.1–4.2, streaming with per-pixel state kept in [`pixel_state`] (32-bit words of relative
-//!   time); [`pipeline`] chains them as LEAR does (§6.3), in one pass.
+//!   time); [`pipeline`] chains them as LEAR does (§6.3), in one pass (`filter_pass`).
 //! - [`frame`]: [`Frame`], a C×H×W `f32` image, and the loader normalisation of §6.6.
 //! - [`time_surface`]: the deblurred time surface of §6.4 and the plain one of §6.5.
 //! - [`count`], [`voxel`]: the event-count image and the voxel grid of §6.5.
@@ -21,6 +21,7 @@
 pub mod array;
 pub mod count;
 pub mod error;
+mod filter_pass;
 pub mod frame;
 pub mod h5_layout;
 pub mod pipeline;
