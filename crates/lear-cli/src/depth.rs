@@ -8,8 +8,9 @@ use anyhow::{Context, bail};
 use clap::Args;
 use lear_depth::synthetic::frustum_points;
 use lear_depth::{
-    OcclusionParams, depth_io, occlusion_filter, project_points, read_point_map, render_view,
-    render_zbuffer,
+    DepthRenderer, OcclusionParams, OcclusionScratch, ZBuffer, ZBufferScratch, depth_io,
+    occlusion_filter, occlusion_filter_into, project_points, read_point_map, render_view,
+    render_zbuffer, render_zbuffer_into,
 };
 use lear_geom::{PinholeCamera, Quat, isometry_from_quat_translation};
 use nalgebra::{Isometry3, Vector3};
@@ -167,6 +168,10 @@ pub struct BenchDepthArgs {
     /// Seed of the synthetic map.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Points of a second, sparser synthetic map timed separately (closer to one LiDAR
+    /// scan than the worst-case dense map); 0 skips it.
+    #[arg(long, default_value_t = 100_000)]
+    sparse_points: usize,
 }
 
 /// Median and best of `repeat` timed runs, milliseconds.
@@ -226,32 +231,71 @@ pub fn run_bench(a: BenchDepthArgs) -> anyhow::Result<()> {
     );
     println!("  {filled} pixels filled by the z-buffer, {kept} kept by the occlusion filter");
     let report = |name: &str, (median, best): (f64, f64)| {
-        println!("  {name:<30} {median:>8.2} ms  (best {best:.2} ms)")
+        println!("  {name:<44} {median:>8.2} ms  (best {best:.2} ms)")
     };
+    // Reused buffers (DepthRenderer and the *_into functions): what a training loop runs.
+    let mut renderer = DepthRenderer::default();
     report(
-        "z-buffer + occlusion",
+        "z-buffer + occlusion (target)",
+        time_ms(a.repeat, || {
+            renderer.render_pixels(&camera, &pixels, Some(&params));
+        }),
+    );
+    report(
+        "project + z-buffer + occlusion (fused)",
+        time_ms(a.repeat, || {
+            renderer.render_view(&camera, &pose, &points, Some(&params));
+        }),
+    );
+    let (mut zb_scratch, mut zb_out) = (ZBufferScratch::default(), ZBuffer::empty(0, 0));
+    report(
+        "z-buffer",
+        time_ms(a.repeat, || {
+            render_zbuffer_into(width, height, &pixels, &mut zb_scratch, &mut zb_out)
+        }),
+    );
+    let (mut occ_scratch, mut occ_out) = (OcclusionScratch::default(), ZBuffer::empty(0, 0));
+    report(
+        "occlusion filter",
+        time_ms(a.repeat, || {
+            occlusion_filter_into(&zbuffer, &camera, &params, &mut occ_scratch, &mut occ_out)
+        }),
+    );
+    report(
+        "projection (to a pixel list)",
+        time_ms(a.repeat, || project_points(&camera, &pose, &points)),
+    );
+    report(
+        "z-buffer + occlusion, allocating per call",
         time_ms(a.repeat, || {
             occlusion_filter(&render_zbuffer(width, height, &pixels), &camera, &params)
         }),
     );
-    report(
-        "project + z-buffer + occlusion",
-        time_ms(a.repeat, || {
-            render_view(&camera, &pose, &points, Some(&params))
-        }),
-    );
-    report(
-        "z-buffer",
-        time_ms(a.repeat, || render_zbuffer(width, height, &pixels)),
-    );
-    report(
-        "occlusion filter",
-        time_ms(a.repeat, || occlusion_filter(&zbuffer, &camera, &params)),
-    );
-    report(
-        "projection",
-        time_ms(a.repeat, || project_points(&camera, &pose, &points)),
-    );
+    // A sparser map, closer to one LiDAR scan: a second, clearly separate figure.
+    if a.sparse_points > 0 {
+        let sparse = frustum_points(
+            &camera,
+            a.sparse_points,
+            1.0,
+            60.0,
+            &mut rand_pcg::Pcg64::seed_from_u64(a.seed),
+        );
+        let sparse_pixels = project_points(&camera, &pose, &sparse);
+        let view = renderer.render_pixels(&camera, &sparse_pixels, None);
+        let filled = view.depth.data.iter().filter(|&&d| d > 0.0).count();
+        let view = renderer.render_pixels(&camera, &sparse_pixels, Some(&params));
+        let kept = view.depth.data.iter().filter(|&&d| d > 0.0).count();
+        println!(
+            "  sparser map: {} points, {filled} pixels filled, {kept} kept",
+            sparse.len()
+        );
+        report(
+            "sparser map: z-buffer + occlusion",
+            time_ms(a.repeat, || {
+                renderer.render_pixels(&camera, &sparse_pixels, Some(&params));
+            }),
+        );
+    }
     Ok(())
 }
 

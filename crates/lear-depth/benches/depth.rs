@@ -3,7 +3,8 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use lear_depth::{
-    OcclusionParams, occlusion_filter, project_points, render_view, render_zbuffer,
+    DepthRenderer, OcclusionParams, OcclusionScratch, ZBuffer, ZBufferScratch, occlusion_filter,
+    occlusion_filter_into, project_points, render_zbuffer, render_zbuffer_into,
     synthetic::frustum_points,
 };
 use lear_geom::PinholeCamera;
@@ -26,26 +27,31 @@ fn depth(c: &mut Criterion) {
     let zbuffer = render_zbuffer(camera.width, camera.height, &pixels);
     let mut group = c.benchmark_group("depth_640x360_1M");
     group.sample_size(30);
+    // Reused buffers (DepthRenderer and the *_into functions), as a training loop runs them.
+    let mut renderer = DepthRenderer::default();
     group.bench_function("zbuffer+occlusion", |b| {
         b.iter(|| {
-            occlusion_filter(
-                &render_zbuffer(camera.width, camera.height, &pixels),
-                &camera,
-                &occlusion,
-            )
+            renderer.render_pixels(&camera, &pixels, Some(&occlusion));
         })
     });
     group.bench_function("project+zbuffer+occlusion", |b| {
-        b.iter(|| render_view(&camera, &pose, &points, Some(&occlusion)))
+        b.iter(|| {
+            renderer.render_view(&camera, &pose, &points, Some(&occlusion));
+        })
     });
+    let (mut zb_scratch, mut zb_out) = (ZBufferScratch::default(), ZBuffer::empty(0, 0));
     group.bench_function("zbuffer", |b| {
-        b.iter(|| render_zbuffer(camera.width, camera.height, &pixels))
+        b.iter(|| render_zbuffer_into(camera.width, camera.height, &pixels, &mut zb_scratch, &mut zb_out))
     });
+    let (mut occ_scratch, mut occ_out) = (OcclusionScratch::default(), ZBuffer::empty(0, 0));
     group.bench_function("occlusion", |b| {
-        b.iter(|| occlusion_filter(&zbuffer, &camera, &occlusion))
+        b.iter(|| occlusion_filter_into(&zbuffer, &camera, &occlusion, &mut occ_scratch, &mut occ_out))
     });
     group.bench_function("project", |b| {
         b.iter(|| project_points(&camera, &pose, &points))
+    });
+    group.bench_function("zbuffer+occlusion_allocating", |b| {
+        b.iter(|| occlusion_filter(&render_zbuffer(camera.width, camera.height, &pixels), &camera, &occlusion))
     });
     group.finish();
 }
