@@ -15,8 +15,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(path) = args.get(2) {
         text_io::write_npy(std::path::Path::new(path), &events)?;
     }
+    let span_s = (events.t.last().unwrap_or(&0) - events.t.first().unwrap_or(&0)) as f64 * 1e-6;
     println!(
-        "{n} synthetic events (edge bursts + 10 % noise, 5 M events/s), 1280×720, 1 thread, best of {repeat}"
+        "{n} synthetic events (edge bursts + 10 % noise) over {span_s:.1} s, 1280×720, 1 thread, best of {repeat}"
     );
     for r in throughput::measure(&events, repeat) {
         println!(

@@ -10,6 +10,11 @@ use crate::array::Events;
 /// `n` events on a `width × height` sensor over about `duration_us`, from `seed`: 90 % from 24
 /// straight edges moving at 0.2–2 px/ms (each crossing fires a burst of 1–4 events within ~60 µs,
 /// ON for a bright leading edge, OFF for a dark one), 10 % uniform noise. Sorted by t.
+///
+/// The stream spans much longer than `duration_us`: the steps inside each burst advance the
+/// clock as well, so 10 M events asked over 2 s span 96.5 s (about 0.1 M events/s, each pixel's
+/// bursts still far apart next to the 10 ms filter thresholds). Kept as is so that the
+/// benchmark figures in docs/benchmarks.md stay comparable.
 pub fn edge_stream(n: usize, width: u32, height: u32, duration_us: i64, seed: u64) -> Events {
     let mut rng = Pcg64::seed_from_u64(seed);
     struct Edge {
