@@ -434,13 +434,14 @@ fn write_png(
 /// Runs `lear bench events`: events/s of STC, Trail, STC+Trail, the deblurred and plain time
 /// surfaces, the count image and the voxel grid, single-threaded, on a synthetic 1280×720 stream.
 pub fn run_bench(a: BenchEventsArgs) -> anyhow::Result<()> {
-    // 5 M events/s: a busy M3ED driving scene.
+    // Asked for 5 M events/s; the generator's stream spans longer (lear_events::synthetic).
     let events = synthetic::edge_stream(a.events, 1280, 720, (a.events as i64 / 5).max(1), a.seed);
     if let Some(path) = &a.write_npy {
         text_io::write_npy(path, &events).with_context(|| format!("writing {}", path.display()))?;
     }
+    let span_s = (events.t.last().unwrap_or(&0) - events.t.first().unwrap_or(&0)) as f64 * 1e-6;
     println!(
-        "lear bench events: {} synthetic events (edge bursts + 10 % noise, 5 M events/s), 1280×720, 1 thread, best of {}",
+        "lear bench events: {} synthetic events (edge bursts + 10 % noise) over {span_s:.1} s, 1280×720, 1 thread, best of {}",
         events.len(),
         a.repeat
     );
