@@ -41,17 +41,39 @@ fn depth(c: &mut Criterion) {
     });
     let (mut zb_scratch, mut zb_out) = (ZBufferScratch::default(), ZBuffer::empty(0, 0));
     group.bench_function("zbuffer", |b| {
-        b.iter(|| render_zbuffer_into(camera.width, camera.height, &pixels, &mut zb_scratch, &mut zb_out))
+        b.iter(|| {
+            render_zbuffer_into(
+                camera.width,
+                camera.height,
+                &pixels,
+                &mut zb_scratch,
+                &mut zb_out,
+            )
+        })
     });
     let (mut occ_scratch, mut occ_out) = (OcclusionScratch::default(), ZBuffer::empty(0, 0));
     group.bench_function("occlusion", |b| {
-        b.iter(|| occlusion_filter_into(&zbuffer, &camera, &occlusion, &mut occ_scratch, &mut occ_out))
+        b.iter(|| {
+            occlusion_filter_into(
+                &zbuffer,
+                &camera,
+                &occlusion,
+                &mut occ_scratch,
+                &mut occ_out,
+            )
+        })
     });
     group.bench_function("project", |b| {
         b.iter(|| project_points(&camera, &pose, &points))
     });
     group.bench_function("zbuffer+occlusion_allocating", |b| {
-        b.iter(|| occlusion_filter(&render_zbuffer(camera.width, camera.height, &pixels), &camera, &occlusion))
+        b.iter(|| {
+            occlusion_filter(
+                &render_zbuffer(camera.width, camera.height, &pixels),
+                &camera,
+                &occlusion,
+            )
+        })
     });
     group.finish();
 }

@@ -55,9 +55,19 @@ pub struct OcclusionScratch {
 /// unchanged. `camera` gives the intrinsics (fx, fy, cx, cy) of the uncropped image the buffer
 /// was rendered with; the image size is the buffer's. Allocates its buffers; a loop over many
 /// images should use [`occlusion_filter_into`].
-pub fn occlusion_filter(input: &ZBuffer, camera: &PinholeCamera, params: &OcclusionParams) -> ZBuffer {
+pub fn occlusion_filter(
+    input: &ZBuffer,
+    camera: &PinholeCamera,
+    params: &OcclusionParams,
+) -> ZBuffer {
     let mut output = ZBuffer::empty(0, 0);
-    occlusion_filter_into(input, camera, params, &mut OcclusionScratch::default(), &mut output);
+    occlusion_filter_into(
+        input,
+        camera,
+        params,
+        &mut OcclusionScratch::default(),
+        &mut output,
+    );
     output
 }
 
@@ -77,7 +87,14 @@ pub fn occlusion_filter_into(
     scratch: &mut OcclusionScratch,
     output: &mut ZBuffer,
 ) {
-    filter_with(kernel::Backend::Best, input, camera, params, scratch, output);
+    filter_with(
+        kernel::Backend::Best,
+        input,
+        camera,
+        params,
+        scratch,
+        output,
+    );
 }
 
 /// [`occlusion_filter_into`] on the given instruction set.
@@ -103,7 +120,16 @@ fn filter_with(
         .zip(output.index.data.par_chunks_mut(width))
         .enumerate()
         .for_each(|(row, (depth_out, index_out))| {
-            kernel::filter_row(backend, rays, params, row, input.depth.row(row), input.index.row(row), depth_out, index_out);
+            kernel::filter_row(
+                backend,
+                rays,
+                params,
+                row,
+                input.depth.row(row),
+                input.index.row(row),
+                depth_out,
+                index_out,
+            );
         });
 }
 

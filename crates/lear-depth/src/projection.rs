@@ -34,14 +34,20 @@ pub(crate) struct Projector<'a> {
 
 impl<'a> Projector<'a> {
     pub(crate) fn new(camera: &'a PinholeCamera, cam_from_b: &Isometry3<f64>) -> Self {
-        Projector { camera, rot: cam_from_b.rotation.to_rotation_matrix(), t: cam_from_b.translation.vector }
+        Projector {
+            camera,
+            rot: cam_from_b.rotation.to_rotation_matrix(),
+            t: cam_from_b.translation.vector,
+        }
     }
 
     /// (row ⌊v⌋, col ⌊u⌋, Z as f32) of a visible point (official rule), else `None`.
     #[inline(always)]
     pub(crate) fn pixel(&self, p: &Point3<f32>) -> Option<(u32, u32, f32)> {
         let p_cam = self.rot * Point3::new(p.x as f64, p.y as f64, p.z as f64) + self.t;
-        self.camera.project_to_pixel(&p_cam).map(|(px, z)| (px.row as u32, px.col as u32, z as f32))
+        self.camera
+            .project_to_pixel(&p_cam)
+            .map(|(px, z)| (px.row as u32, px.col as u32, z as f32))
     }
 }
 

@@ -81,37 +81,70 @@ impl DepthRenderer {
         let (width, height) = (camera.width, camera.height);
         let projector = Projector::new(camera, cam_from_b);
         let (chunk, keys) = self.zbuffer_scratch.ready(points.len(), width * height);
-        points.par_chunks(chunk).zip(keys.par_iter_mut()).enumerate().for_each(|(task, (pts, keys))| {
-            let base = task * chunk;
-            for (i, p) in pts.iter().enumerate() {
-                if let Some((row, col, depth)) = projector.pixel(p) {
-                    scatter(keys, width, height, row as usize, col as usize, depth, (base + i) as i32);
+        points
+            .par_chunks(chunk)
+            .zip(keys.par_iter_mut())
+            .enumerate()
+            .for_each(|(task, (pts, keys))| {
+                let base = task * chunk;
+                for (i, p) in pts.iter().enumerate() {
+                    if let Some((row, col, depth)) = projector.pixel(p) {
+                        scatter(
+                            keys,
+                            width,
+                            height,
+                            row as usize,
+                            col as usize,
+                            depth,
+                            (base + i) as i32,
+                        );
+                    }
                 }
-            }
-        });
+            });
         resolve(keys, width, height, &mut self.unfiltered);
         self.finish(camera, occlusion)
     }
 
     /// The z-buffer of already projected `pixels` (§4.3) at the camera's size, then the
     /// occlusion filter (§4.4) when `occlusion` is given: [`render_zbuffer`](crate::render_zbuffer)
-    /// + [`occlusion_filter`](crate::occlusion_filter) into the renderer's buffers. The result
-    /// is valid until the next call.
-    pub fn render_pixels(&mut self, camera: &PinholeCamera, pixels: &[PixelDepth], occlusion: Option<&OcclusionParams>) -> &ZBuffer {
-        render_zbuffer_into(camera.width, camera.height, pixels, &mut self.zbuffer_scratch, &mut self.unfiltered);
+    /// followed by [`occlusion_filter`](crate::occlusion_filter), into the renderer's buffers.
+    /// The result is valid until the next call.
+    pub fn render_pixels(
+        &mut self,
+        camera: &PinholeCamera,
+        pixels: &[PixelDepth],
+        occlusion: Option<&OcclusionParams>,
+    ) -> &ZBuffer {
+        render_zbuffer_into(
+            camera.width,
+            camera.height,
+            pixels,
+            &mut self.zbuffer_scratch,
+            &mut self.unfiltered,
+        );
         self.finish(camera, occlusion)
     }
 
     /// The image of the last call, moved out of the renderer.
     pub fn into_image(self) -> ZBuffer {
-        if self.last_filtered { self.filtered } else { self.unfiltered }
+        if self.last_filtered {
+            self.filtered
+        } else {
+            self.unfiltered
+        }
     }
 
     fn finish(&mut self, camera: &PinholeCamera, occlusion: Option<&OcclusionParams>) -> &ZBuffer {
         self.last_filtered = occlusion.is_some();
         match occlusion {
             Some(params) => {
-                occlusion_filter_into(&self.unfiltered, camera, params, &mut self.occlusion_scratch, &mut self.filtered);
+                occlusion_filter_into(
+                    &self.unfiltered,
+                    camera,
+                    params,
+                    &mut self.occlusion_scratch,
+                    &mut self.filtered,
+                );
                 &self.filtered
             }
             None => &self.unfiltered,
@@ -145,20 +178,48 @@ mod tests {
         let mut renderer = DepthRenderer::default();
         let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
         let params = OcclusionParams::default();
-        for (w, h, n) in [(64, 48, 200_000), (33, 17, 3000), (64, 48, 50_000), (8, 4, 0)] {
-            let cam = PinholeCamera::new(0.9 * w as f64, 0.9 * w as f64, w as f64 / 2.0, h as f64 / 2.0, w, h);
+        for (w, h, n) in [
+            (64, 48, 200_000),
+            (33, 17, 3000),
+            (64, 48, 50_000),
+            (8, 4, 0),
+        ] {
+            let cam = PinholeCamera::new(
+                0.9 * w as f64,
+                0.9 * w as f64,
+                w as f64 / 2.0,
+                h as f64 / 2.0,
+                w,
+                h,
+            );
             let mut points = frustum_points(&cam, n, 0.5, 40.0, &mut rng);
-            points.extend([Point3::new(0.0, 0.0, -3.0), Point3::new(50.0, 0.0, 1.0), Point3::new(0.0, 0.0, 2000.0)]);
-            let pose = Isometry3::new(nalgebra::Vector3::new(0.05, -0.02, 0.1), nalgebra::Vector3::new(0.01, -0.02, 0.015));
+            points.extend([
+                Point3::new(0.0, 0.0, -3.0),
+                Point3::new(50.0, 0.0, 1.0),
+                Point3::new(0.0, 0.0, 2000.0),
+            ]);
+            let pose = Isometry3::new(
+                nalgebra::Vector3::new(0.05, -0.02, 0.1),
+                nalgebra::Vector3::new(0.01, -0.02, 0.015),
+            );
             let pixels = project_points(&cam, &pose, &points);
             let zbuffer = render_zbuffer(w, h, &pixels);
             let filtered = occlusion_filter(&zbuffer, &cam, &params);
-            assert_eq!(renderer.render_view(&cam, &pose, &points, Some(&params)), &filtered);
+            assert_eq!(
+                renderer.render_view(&cam, &pose, &points, Some(&params)),
+                &filtered
+            );
             assert_eq!(renderer.render_view(&cam, &pose, &points, None), &zbuffer);
-            assert_eq!(renderer.render_pixels(&cam, &pixels, Some(&params)), &filtered);
+            assert_eq!(
+                renderer.render_pixels(&cam, &pixels, Some(&params)),
+                &filtered
+            );
             assert_eq!(render_view(&cam, &pose, &points, Some(&params)), filtered);
             if n > 100_000 {
-                assert!(filtered.depth.data.iter().filter(|&&d| d == 0.0).count() > w * h / 4, "the filter must remove pixels");
+                assert!(
+                    filtered.depth.data.iter().filter(|&&d| d == 0.0).count() > w * h / 4,
+                    "the filter must remove pixels"
+                );
             }
         }
         assert_eq!(renderer.into_image(), ZBuffer::empty(8, 4));

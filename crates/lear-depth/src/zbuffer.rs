@@ -94,7 +94,15 @@ impl ZBufferScratch {
 /// and the depth is a number in (0, 1000) m ([`ZBUFFER_INIT_DEPTH`]); the pixel keeps the
 /// smallest (depth, index).
 #[inline(always)]
-pub(crate) fn scatter(keys: &mut [u64], width: usize, height: usize, row: usize, col: usize, depth: f32, index: i32) {
+pub(crate) fn scatter(
+    keys: &mut [u64],
+    width: usize,
+    height: usize,
+    row: usize,
+    col: usize,
+    depth: f32,
+    index: i32,
+) {
     let bad_depth = depth.is_nan() || depth <= 0.0 || depth >= ZBUFFER_INIT_DEPTH;
     if row >= height || col >= width || bad_depth {
         return;
@@ -120,7 +128,10 @@ pub(crate) fn resolve(keys: &[Vec<u64>], width: usize, height: usize, out: &mut 
                 (*d, *idx) = if k == EMPTY_KEY {
                     (0.0, NO_POINT)
                 } else {
-                    (f32::from_bits((k >> 32) as u32), ((k & 0xffff_ffff) as i64 + i32::MIN as i64) as i32)
+                    (
+                        f32::from_bits((k >> 32) as u32),
+                        ((k & 0xffff_ffff) as i64 + i32::MIN as i64) as i32,
+                    )
                 };
             }
         });
@@ -134,7 +145,13 @@ pub(crate) fn resolve(keys: &[Vec<u64>], width: usize, height: usize, out: &mut 
 /// images should use [`render_zbuffer_into`].
 pub fn render_zbuffer(width: usize, height: usize, points: &[PixelDepth]) -> ZBuffer {
     let mut out = ZBuffer::empty(0, 0);
-    render_zbuffer_into(width, height, points, &mut ZBufferScratch::default(), &mut out);
+    render_zbuffer_into(
+        width,
+        height,
+        points,
+        &mut ZBufferScratch::default(),
+        &mut out,
+    );
     out
 }
 
@@ -148,16 +165,27 @@ pub fn render_zbuffer_into(
     out: &mut ZBuffer,
 ) {
     let (chunk, keys) = scratch.ready(points.len(), width * height);
-    points.par_chunks(chunk).zip(keys.par_iter_mut()).for_each(|(pts, keys)| {
-        for (i, p) in pts.iter().enumerate() {
-            // The key image is larger than the L2 cache and the pixels are random: ask for the
-            // slot of a point a little ahead, so its cache miss overlaps this point's work.
-            if let Some(ahead) = pts.get(i + PREFETCH_DISTANCE) {
-                prefetch(keys, ahead.row as usize * width + ahead.col as usize);
+    points
+        .par_chunks(chunk)
+        .zip(keys.par_iter_mut())
+        .for_each(|(pts, keys)| {
+            for (i, p) in pts.iter().enumerate() {
+                // The key image is larger than the L2 cache and the pixels are random: ask for the
+                // slot of a point a little ahead, so its cache miss overlaps this point's work.
+                if let Some(ahead) = pts.get(i + PREFETCH_DISTANCE) {
+                    prefetch(keys, ahead.row as usize * width + ahead.col as usize);
+                }
+                scatter(
+                    keys,
+                    width,
+                    height,
+                    p.row as usize,
+                    p.col as usize,
+                    p.depth,
+                    p.index,
+                );
             }
-            scatter(keys, width, height, p.row as usize, p.col as usize, p.depth, p.index);
-        }
-    });
+        });
     resolve(keys, width, height, out);
 }
 
@@ -171,7 +199,11 @@ pub(crate) fn prefetch(keys: &[u64], slot: usize) {
     #[cfg(target_arch = "x86_64")]
     if let Some(k) = keys.get(slot) {
         // SAFETY: a prefetch has no effect on memory or program state; the pointer is valid.
-        unsafe { std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>((k as *const u64).cast()) }
+        unsafe {
+            std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
+                (k as *const u64).cast(),
+            )
+        }
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = (keys, slot);
@@ -238,7 +270,12 @@ mod tests {
         let points: Vec<PixelDepth> = (0..n)
             .map(|i| {
                 let h = i.wrapping_mul(2_654_435_761);
-                pd(h % 37, (h >> 8) % 53, 1.0 + ((h >> 16) % 50) as f32 * 0.25, (i % 1000) as i32)
+                pd(
+                    h % 37,
+                    (h >> 8) % 53,
+                    1.0 + ((h >> 16) % 50) as f32 * 0.25,
+                    (i % 1000) as i32,
+                )
             })
             .collect();
         let parallel = render_zbuffer(53, 37, &points);

@@ -50,7 +50,12 @@ impl RayImage {
         for plane in [&mut self.x, &mut self.y, &mut self.z] {
             plane.resize(len, f32::NAN);
         }
-        let (fx, fy, cx, cy) = (camera.fx as f32, camera.fy as f32, camera.cx as f32, camera.cy as f32);
+        let (fx, fy, cx, cy) = (
+            camera.fx as f32,
+            camera.fy as f32,
+            camera.cx as f32,
+            camera.cy as f32,
+        );
         self.x
             .par_chunks_mut(stride)
             .zip(self.y.par_chunks_mut(stride))
@@ -107,7 +112,14 @@ pub(super) fn filter_row(
 ) {
     depth_out.copy_from_slice(depth_in);
     index_out.copy_from_slice(index_in);
-    let kernel = RowKernel { rays, params, row, depth_in, depth_out, index_out };
+    let kernel = RowKernel {
+        rays,
+        params,
+        row,
+        depth_in,
+        depth_out,
+        index_out,
+    };
     match backend {
         Backend::Best => pulp::Arch::new().dispatch(kernel),
         Backend::Scalar => Simd::vectorize(pulp::Scalar::new(), kernel),
@@ -142,14 +154,25 @@ impl WithSimd for RowKernel<'_> {
 
     #[inline(always)]
     fn with_simd<S: Simd>(self, simd: S) {
-        let RowKernel { rays, params, row, depth_in, depth_out, index_out } = self;
+        let RowKernel {
+            rays,
+            params,
+            row,
+            depth_in,
+            depth_out,
+            index_out,
+        } = self;
         let lanes = S::F32_LANES;
-        assert!(lanes <= MAX_LANES, "the ray image is padded for {MAX_LANES} lanes");
+        assert!(
+            lanes <= MAX_LANES,
+            "the ray image is padded for {MAX_LANES} lanes"
+        );
         let width = rays.width;
         // The scalar kernel's shortcut, kept so that decisions stay identical: a pixel whose
         // open quadrants could not reach τ even with cosines of 1 + 1e-5 is kept (4 open
         // quadrants, or 2 within r columns of the left border).
-        let reachable = |open: usize| (open as f32) * (1.0 + 1e-5) - ((4 - open) as f32) >= params.threshold;
+        let reachable =
+            |open: usize| (open as f32) * (1.0 + 1e-5) - ((4 - open) as f32) >= params.threshold;
         if !reachable(4) {
             return;
         }
@@ -162,7 +185,8 @@ impl WithSimd for RowKernel<'_> {
             if centre[..n].iter().all(|&d| d == 0.0) {
                 continue;
             }
-            let candidate = simd.not_m32s(simd.equal_f32s(load::<S>(&centre, 0), simd.splat_f32s(0.0)));
+            let candidate =
+                simd.not_m32s(simd.equal_f32s(load::<S>(&centre, 0), simd.splat_f32s(0.0)));
             // Lanes within r columns of the left border have no left quadrants (the quirk).
             let left_start = params.radius.saturating_sub(y0).min(lanes) as u32;
             // (pulp 0.22.3's AVX-512 `mask_between_m32s(16, 16)` indexes out of bounds: spell
@@ -172,7 +196,11 @@ impl WithSimd for RowKernel<'_> {
             } else {
                 simd.mask_between_m32s(left_start, lanes as u32).mask()
             };
-            let candidate = if left_closed_reachable { candidate } else { simd.and_m32s(candidate, left_open) };
+            let candidate = if left_closed_reachable {
+                candidate
+            } else {
+                simd.and_m32s(candidate, left_open)
+            };
             let occluded = block(simd, rays, params, row, y0, candidate, left_open);
             let flags = simd.select_f32s(occluded, simd.splat_f32s(1.0), simd.splat_f32s(0.0));
             let flags: &[f32] = bytemuck::cast_slice(std::slice::from_ref(&flags));
@@ -199,8 +227,15 @@ fn block<S: Simd>(
     left_open: S::m32s,
 ) -> S::m32s {
     let centre = rays.at(row, y0);
-    let (vx, vy, vz) = (load::<S>(&rays.x, centre), load::<S>(&rays.y, centre), load::<S>(&rays.z, centre));
-    let norm = simd.sqrt_f32s(simd.add_f32s(simd.add_f32s(simd.mul_f32s(vx, vx), simd.mul_f32s(vy, vy)), simd.mul_f32s(vz, vz)));
+    let (vx, vy, vz) = (
+        load::<S>(&rays.x, centre),
+        load::<S>(&rays.y, centre),
+        load::<S>(&rays.z, centre),
+    );
+    let norm = simd.sqrt_f32s(simd.add_f32s(
+        simd.add_f32s(simd.mul_f32s(vx, vx), simd.mul_f32s(vy, vy)),
+        simd.mul_f32s(vz, vz),
+    ));
     // ŵ = −v/‖v‖, the unit direction from the point towards the camera.
     let w = [vx, vy, vz].map(|v| simd.div_f32s(simd.neg_f32s(v), norm));
     let centre = Centre { v: [vx, vy, vz], w };
@@ -231,9 +266,18 @@ fn block<S: Simd>(
             let sign = simd.and_f32s(s, simd.splat_f32s(-0.0));
             simd.max_f32s(simd.or_f32s(magnitude, sign), minus_one)
         };
-        let (q1, q2) = (simd.select_f32s(left_open, q[0], neg_inf), simd.select_f32s(left_open, q[1], neg_inf));
-        let sum = simd.add_f32s(simd.add_f32s(simd.add_f32s(cos(q1), cos(q2)), cos(q[2])), cos(q[3]));
-        occluded = simd.or_m32s(occluded, simd.and_m32s(candidate, simd.greater_than_or_equal_f32s(sum, tau)));
+        let (q1, q2) = (
+            simd.select_f32s(left_open, q[0], neg_inf),
+            simd.select_f32s(left_open, q[1], neg_inf),
+        );
+        let sum = simd.add_f32s(
+            simd.add_f32s(simd.add_f32s(cos(q1), cos(q2)), cos(q[2])),
+            cos(q[3]),
+        );
+        occluded = simd.or_m32s(
+            occluded,
+            simd.and_m32s(candidate, simd.greater_than_or_equal_f32s(sum, tau)),
+        );
         let open = simd.and_m32s(candidate, simd.not_m32s(occluded));
         if simd.first_true_m32s(open) == S::F32_LANES {
             break;
@@ -251,7 +295,13 @@ struct Centre<V> {
 /// The maxima of the signed squared cosine over the left window columns y − r..y and the
 /// right ones y..y + r of image row `xn`, per lane.
 #[inline(always)]
-fn row_maxima<S: Simd>(simd: S, rays: &RayImage, centre: &Centre<S::f32s>, xn: usize, y0: usize) -> (S::f32s, S::f32s) {
+fn row_maxima<S: Simd>(
+    simd: S,
+    rays: &RayImage,
+    centre: &Centre<S::f32s>,
+    xn: usize,
+    y0: usize,
+) -> (S::f32s, S::f32s) {
     let r = rays.pad;
     let start = rays.at(xn, y0) - r;
     let mut left = simd.splat_f32s(f32::NEG_INFINITY);
@@ -280,8 +330,14 @@ fn score<S: Simd>(simd: S, rays: &RayImage, centre: &Centre<S::f32s>, k: usize) 
     let a = simd.sub_f32s(load::<S>(&rays.x, k), vx);
     let b = simd.sub_f32s(load::<S>(&rays.y, k), vy);
     let c = simd.sub_f32s(load::<S>(&rays.z, k), vz);
-    let n2 = simd.add_f32s(simd.add_f32s(simd.mul_f32s(a, a), simd.mul_f32s(b, b)), simd.mul_f32s(c, c));
-    let dot = simd.add_f32s(simd.add_f32s(simd.mul_f32s(a, wx), simd.mul_f32s(b, wy)), simd.mul_f32s(c, wz));
+    let n2 = simd.add_f32s(
+        simd.add_f32s(simd.mul_f32s(a, a), simd.mul_f32s(b, b)),
+        simd.mul_f32s(c, c),
+    );
+    let dot = simd.add_f32s(
+        simd.add_f32s(simd.mul_f32s(a, wx), simd.mul_f32s(b, wy)),
+        simd.mul_f32s(c, wz),
+    );
     simd.div_f32s(simd.mul_f32s(dot, simd.abs_f32s(dot)), n2)
 }
 

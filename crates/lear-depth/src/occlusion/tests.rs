@@ -243,10 +243,18 @@ fn kernel_scenes() -> Vec<(ZBuffer, PinholeCamera)> {
     use rand::{RngExt, SeedableRng};
     let mut scenes = Vec::new();
     for (seed, (w, h)) in [(37, 23), (64, 48), (101, 7)].into_iter().enumerate() {
-        let cam = PinholeCamera::new(0.8 * w as f64, 0.8 * w as f64, w as f64 / 2.0 - 0.3, h as f64 / 2.0 + 0.2, w, h);
+        let cam = PinholeCamera::new(
+            0.8 * w as f64,
+            0.8 * w as f64,
+            w as f64 / 2.0 - 0.3,
+            h as f64 / 2.0 + 0.2,
+            w,
+            h,
+        );
         let mut rng = rand_pcg::Pcg64::seed_from_u64(seed as u64);
         let points = crate::synthetic::frustum_points(&cam, 4 * w * h, 1.0, 60.0, &mut rng);
-        let visible = crate::projection::project_points(&cam, &nalgebra::Isometry3::identity(), &points);
+        let visible =
+            crate::projection::project_points(&cam, &nalgebra::Isometry3::identity(), &points);
         scenes.push((crate::zbuffer::render_zbuffer(w, h, &visible), cam));
         let cells: Vec<f32> = (0..w * h)
             .map(|i| match rng.random_range(0..5) {
@@ -260,7 +268,11 @@ fn kernel_scenes() -> Vec<(ZBuffer, PinholeCamera)> {
         for col in 0..w {
             depth[(h / 2, col)] = 0.0;
         }
-        let index = IndexImage { width: w, height: h, data: (0..(w * h) as i32).collect() };
+        let index = IndexImage {
+            width: w,
+            height: h,
+            data: (0..(w * h) as i32).collect(),
+        };
         scenes.push((ZBuffer { depth, index }, cam));
     }
     scenes
@@ -272,11 +284,26 @@ fn kernel_scenes() -> Vec<(ZBuffer, PinholeCamera)> {
 fn every_backend_matches_the_previous_implementation() {
     let params = [
         OcclusionParams::default(),
-        OcclusionParams { radius: 3, threshold: 2.2 },
-        OcclusionParams { radius: 1, threshold: 1.0 },
-        OcclusionParams { radius: 9, threshold: 3.0 },
-        OcclusionParams { radius: 60, threshold: 1.5 },
-        OcclusionParams { radius: 5, threshold: 0.0 },
+        OcclusionParams {
+            radius: 3,
+            threshold: 2.2,
+        },
+        OcclusionParams {
+            radius: 1,
+            threshold: 1.0,
+        },
+        OcclusionParams {
+            radius: 9,
+            threshold: 3.0,
+        },
+        OcclusionParams {
+            radius: 60,
+            threshold: 1.5,
+        },
+        OcclusionParams {
+            radius: 5,
+            threshold: 0.0,
+        },
     ];
     let mut scratch = OcclusionScratch::default();
     let mut out = ZBuffer::empty(0, 0);
@@ -284,15 +311,47 @@ fn every_backend_matches_the_previous_implementation() {
     for (input, cam) in kernel_scenes() {
         for p in &params {
             let expected = previous_filter(&input, &cam, p);
-            for backend in [kernel::Backend::Best, kernel::Backend::Avx2, kernel::Backend::Scalar] {
+            for backend in [
+                kernel::Backend::Best,
+                kernel::Backend::Avx2,
+                kernel::Backend::Scalar,
+            ] {
                 filter_with(backend, &input, &cam, p, &mut scratch, &mut out);
-                let diff: Vec<(usize, f32, f32, f32)> = (0..out.depth.data.len()).filter(|&i| out.depth.data[i] != expected.depth.data[i] || out.index.data[i] != expected.index.data[i]).map(|i| (i, input.depth.data[i], out.depth.data[i], expected.depth.data[i])).take(8).collect();
-                assert!(out == expected, "{backend:?}, {p:?}, {}x{} {diff:?}", input.width(), input.height());
+                let diff: Vec<(usize, f32, f32, f32)> = (0..out.depth.data.len())
+                    .filter(|&i| {
+                        out.depth.data[i] != expected.depth.data[i]
+                            || out.index.data[i] != expected.index.data[i]
+                    })
+                    .map(|i| {
+                        (
+                            i,
+                            input.depth.data[i],
+                            out.depth.data[i],
+                            expected.depth.data[i],
+                        )
+                    })
+                    .take(8)
+                    .collect();
+                assert!(
+                    out == expected,
+                    "{backend:?}, {p:?}, {}x{} {diff:?}",
+                    input.width(),
+                    input.height()
+                );
             }
-            removed += expected.depth.data.iter().zip(&input.depth.data).filter(|(o, i)| **o != **i).count();
+            removed += expected
+                .depth
+                .data
+                .iter()
+                .zip(&input.depth.data)
+                .filter(|(o, i)| **o != **i)
+                .count();
         }
     }
-    assert!(removed > 1000, "the scenes must exercise removals, {removed}");
+    assert!(
+        removed > 1000,
+        "the scenes must exercise removals, {removed}"
+    );
 }
 
 /// The reusable buffers give the same result when the image size changes between calls.
@@ -392,4 +451,3 @@ proptest! {
         }
     }
 }
-
