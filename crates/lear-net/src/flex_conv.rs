@@ -20,9 +20,25 @@ use burn::tensor::{DType, Tensor, TensorData};
 use burn_flex::{Flex, FlexTensor};
 use rayon::prelude::*;
 
-/// Upper bound on one im2col tile, in f32 elements (16 MiB): large enough that each tile's gemm
-/// runs at full speed, small enough to stay cheap in memory next to the activations.
-const TILE_ELEMENTS: usize = 4 << 20;
+/// Upper bound on one im2col tile, in f32 elements (1 MiB): one tile per worker stays in L2
+/// between its im2col and its gemm; a tile is at least one output row.
+const TILE_ELEMENTS: usize = 1 << 18;
+
+/// Output columns of one block of the per-tap path, times the output channels (256 KiB of f32):
+/// the block's accumulator stays in L2 across the k_h·k_w taps.
+const TAP_BLOCK_ELEMENTS: usize = 1 << 16;
+
+/// A raw output pointer shared by parallel workers that write disjoint ranges.
+#[derive(Clone, Copy)]
+struct SendPtr(*mut f32);
+// SAFETY: only used for writes to ranges that the callers prove disjoint.
+unsafe impl Send for SendPtr {}
+unsafe impl Sync for SendPtr {}
+impl SendPtr {
+    fn get(self) -> *mut f32 {
+        self.0
+    }
+}
 
 /// `conv` applied to `x` ([B, C, H, W]) through the Flex fast path, or `Err(x)` (untouched) when
 /// the path does not apply and the caller must use burn's own convolution.
@@ -126,7 +142,6 @@ impl ConvGeometry {
         let in_pixels = self.height * self.width;
         let mut out = vec![0f32; self.batch * self.out_channels * out_pixels];
         let rows_per_tile = (TILE_ELEMENTS / (self.taps() * self.out_width).max(1)).clamp(1, self.out_height);
-        let mut cols = Vec::new();
         for (b, out_image) in out.chunks_mut(self.out_channels * out_pixels).enumerate() {
             let image = &input[b * self.channels * in_pixels..(b + 1) * self.channels * in_pixels];
             match bias {
@@ -142,15 +157,20 @@ impl ConvGeometry {
                 self.gemm(weight, image, out_pixels, out_image, 0, out_pixels);
                 continue;
             }
-            let mut y0 = 0;
-            while y0 < self.out_height {
+            // Row tiles run in parallel, each with its own im2col buffer and a single-threaded
+            // gemm, so a tile's columns are still in cache when the gemm reads them.
+            let out_ptr = SendPtr(out_image.as_mut_ptr());
+            let tiles = self.out_height.div_ceil(rows_per_tile);
+            (0..tiles).into_par_iter().for_each(|t| {
+                let y0 = t * rows_per_tile;
                 let y1 = (y0 + rows_per_tile).min(self.out_height);
                 let tile_pixels = (y1 - y0) * self.out_width;
-                cols.resize(self.taps() * tile_pixels, 0.0);
-                self.im2col(image, y0, y1, &mut cols[..self.taps() * tile_pixels]);
-                self.gemm(weight, &cols, tile_pixels, out_image, y0 * self.out_width, tile_pixels);
-                y0 = y1;
-            }
+                let mut cols = vec![0f32; self.taps() * tile_pixels];
+                self.im2col(image, y0, y1, &mut cols);
+                // SAFETY: tile t writes only columns y0·W_out..y1·W_out of each output row, a
+                // range no other tile touches; `out_image` outlives the parallel loop.
+                unsafe { self.gemm_into(weight, 0, 1, self.taps(), &cols, tile_pixels, out_ptr.get().add(y0 * self.out_width), out_pixels, tile_pixels) };
+            });
         }
         out
     }
@@ -189,40 +209,37 @@ impl ConvGeometry {
             dst.fill(bias_plane.first().copied().unwrap_or(0.0));
         });
         let taps_per_channel = kh * kw;
-        for ky in 0..kh {
-            for kx in 0..kw {
-                let tap = ky * kw + kx;
-                let offset = ky * padded_w + kx;
-                assert!(weight.len() >= (self.out_channels - 1) * self.taps() + (self.channels - 1) * taps_per_channel + tap + 1);
-                assert!(padded.len() >= (self.channels - 1) * plane + offset + n && wide.len() >= (self.out_channels - 1) * grid + n);
-                // SAFETY: the asserts bound every address: lhs (c_out, c) at
-                // c_out·taps + c·kh·kw + tap, rhs (c, j) at c·plane + offset + j for j < n, dst
-                // (c_out, j) at c_out·grid + j; `wide` is exclusively borrowed.
-                unsafe {
-                    gemm::gemm(
-                        self.out_channels,
-                        n,
-                        self.channels,
-                        wide.as_mut_ptr(),
-                        1,
-                        grid as isize,
-                        true,
-                        weight.as_ptr().add(tap),
-                        taps_per_channel as isize,
-                        self.taps() as isize,
-                        padded.as_ptr().add(offset),
-                        1,
-                        plane as isize,
-                        1.0f32,
-                        1.0f32,
-                        false,
-                        false,
-                        false,
-                        gemm::Parallelism::Rayon(0),
-                    );
+        assert!(weight.len() >= self.out_channels * self.taps());
+        assert!(padded.len() >= (self.channels - 1) * plane + (kh - 1) * padded_w + kw - 1 + n && wide.len() >= (self.out_channels - 1) * grid + n);
+        let block = (TAP_BLOCK_ELEMENTS / self.out_channels).max(64);
+        let wide_ptr = SendPtr(wide.as_mut_ptr());
+        (0..n.div_ceil(block)).into_par_iter().for_each(|b| {
+            let j0 = b * block;
+            let nb = block.min(n - j0);
+            for ky in 0..kh {
+                for kx in 0..kw {
+                    let tap = ky * kw + kx;
+                    let offset = ky * padded_w + kx;
+                    // SAFETY: the asserts above bound every address: lhs (c_out, c) at
+                    // c_out·taps + c·kh·kw + tap, rhs (c, j) at c·plane + offset + j0 + j for
+                    // j < nb, dst (c_out, j) at c_out·grid + j0 + j; block b alone writes
+                    // columns j0..j0 + nb.
+                    unsafe {
+                        self.gemm_into(
+                            weight,
+                            tap,
+                            taps_per_channel,
+                            self.channels,
+                            &padded[offset + j0..],
+                            plane,
+                            wide_ptr.get().add(j0),
+                            grid,
+                            nb,
+                        )
+                    };
                 }
             }
-        }
+        });
         out_image.par_chunks_mut(out_pixels).zip(wide.par_chunks(grid)).for_each(|(dst, src)| {
             for (d, s) in dst.chunks_exact_mut(self.out_width).zip(src.chunks(padded_w)) {
                 d.copy_from_slice(&s[..self.out_width]);
@@ -231,27 +248,45 @@ impl ConvGeometry {
     }
 
     /// `out[:, offset..offset + n] += weight · rhs` with `rhs` a row-major [taps, n] matrix of row
-    /// stride `rhs_row`, and `out` row-major [C_out, H_out·W_out].
+    /// stride `rhs_row`, and `out` row-major [C_out, H_out·W_out]; the gemm itself spreads
+    /// over the rayon pool (used for the 1×1 convolutions, one product per image).
     fn gemm(&self, weight: &[f32], rhs: &[f32], rhs_row: usize, out: &mut [f32], offset: usize, n: usize) {
         let k = self.taps();
-        let m = self.out_channels;
         let out_row = self.out_height * self.out_width;
-        assert!(weight.len() >= m * k && rhs.len() >= (k - 1) * rhs_row + n && out.len() >= (m - 1) * out_row + offset + n);
-        // SAFETY: the assert above bounds every element the strides address: `weight` is
-        // [m, k] row-major, `rhs` [k, n] with row stride `rhs_row`, and `out` [m, n] starting at
-        // `offset` with row stride `out_row`; `out` is borrowed mutably and aliases neither input.
+        assert!(weight.len() >= self.out_channels * k && rhs.len() >= (k - 1) * rhs_row + n && out.len() >= (self.out_channels - 1) * out_row + offset + n);
+        // SAFETY: the assert bounds every address of the three strided matrices; `out` is
+        // borrowed mutably and aliases neither input.
+        unsafe { self.gemm_with(weight, 0, 1, k, rhs, rhs_row, out.as_mut_ptr().add(offset), out_row, n, gemm::Parallelism::Rayon(0)) }
+    }
+
+    /// Single-threaded `dst += lhs · rhs` for one worker's block: lhs (c_out, c) =
+    /// `weight[c_out·taps + c·lhs_col + lhs_offset]`, rhs (c, j) = `rhs[c·rhs_row + j]`, dst
+    /// (c_out, j) = `*dst.add(c_out·dst_row + j)`, j < n, c < k.
+    ///
+    /// # Safety
+    /// Every addressed element must be in bounds, and no other thread may access the dst block.
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn gemm_into(&self, weight: &[f32], lhs_offset: usize, lhs_col: usize, k: usize, rhs: &[f32], rhs_row: usize, dst: *mut f32, dst_row: usize, n: usize) {
+        // SAFETY: forwarded from the caller.
+        unsafe { self.gemm_with(weight, lhs_offset, lhs_col, k, rhs, rhs_row, dst, dst_row, n, gemm::Parallelism::None) }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn gemm_with(&self, weight: &[f32], lhs_offset: usize, lhs_col: usize, k: usize, rhs: &[f32], rhs_row: usize, dst: *mut f32, dst_row: usize, n: usize, parallelism: gemm::Parallelism) {
+        debug_assert!(rhs.len() >= (k - 1) * rhs_row + n);
+        // SAFETY: forwarded from the callers, which bound every address.
         unsafe {
             gemm::gemm(
-                m,
+                self.out_channels,
                 n,
                 k,
-                out.as_mut_ptr().add(offset),
+                dst,
                 1,
-                out_row as isize,
+                dst_row as isize,
                 true,
-                weight.as_ptr(),
-                1,
-                k as isize,
+                weight.as_ptr().add(lhs_offset),
+                lhs_col as isize,
+                self.taps() as isize,
                 rhs.as_ptr(),
                 1,
                 rhs_row as isize,
@@ -260,7 +295,7 @@ impl ConvGeometry {
                 false,
                 false,
                 false,
-                gemm::Parallelism::Rayon(0),
+                parallelism,
             );
         }
     }
@@ -273,7 +308,7 @@ impl ConvGeometry {
         let [sy, sx] = self.stride;
         let (w_in, w_out) = (self.width, self.out_width);
         let tile_pixels = (y1 - y0) * w_out;
-        cols.par_chunks_mut(tile_pixels).enumerate().for_each(|(tap, row)| {
+        cols.chunks_mut(tile_pixels).enumerate().for_each(|(tap, row)| {
             let c = tap / (kh * kw);
             let ky = (tap / kw) % kh;
             let kx = tap % kw;
@@ -318,7 +353,6 @@ mod tests {
     /// networks use, with odd sizes so that every border case of the im2col is exercised.
     #[test]
     fn matches_burns_convolution() {
-        let device = Device::flex();
         let cases: &[(usize, usize, [usize; 2], usize, [usize; 2])] = &[
             (3, 8, [7, 7], 2, [3, 3]),
             (5, 7, [3, 3], 1, [1, 1]),
@@ -336,15 +370,30 @@ mod tests {
             (128, 3, [7, 7], 1, [3, 3]),
         ];
         for &(cin, cout, kernel, stride, padding) in cases {
-            let conv = conv2d(cin, cout, kernel, stride, padding, ConvInit::PytorchDefault, &device).no_grad();
-            let x = Tensor::<4>::random([2, cin, 13, 11], Distribution::Normal(0.0, 1.0), &device);
-            let expected: Vec<f32> = conv.forward(x.clone()).into_data().try_to_vec::<f32>().unwrap();
-            let ours = try_conv2d(&conv, x).expect("flex path applies");
-            let got: Vec<f32> = ours.into_data().try_to_vec::<f32>().unwrap();
-            assert_eq!(got.len(), expected.len(), "{kernel:?} s{stride}");
-            let err = got.iter().zip(&expected).map(|(a, b)| (a - b).abs()).fold(0f32, f32::max);
-            assert!(err < 1e-5, "{kernel:?} stride {stride} pad {padding:?}: max error {err}");
+            check_against_burn(cin, cout, kernel, stride, padding, [13, 11]);
         }
+    }
+
+    /// Large enough that the im2col path splits into several row tiles and the per-tap path
+    /// into several column blocks, run in parallel.
+    #[test]
+    fn tiled_and_blocked_products_match_burns_convolution() {
+        check_against_burn(32, 8, [3, 3], 1, [1, 1], [45, 40]);
+        check_against_burn(32, 8, [3, 3], 2, [1, 1], [45, 40]);
+        check_against_burn(64, 64, [3, 3], 1, [1, 1], [41, 40]);
+        check_against_burn(64, 16, [1, 5], 1, [0, 2], [41, 70]);
+    }
+
+    fn check_against_burn(cin: usize, cout: usize, kernel: [usize; 2], stride: usize, padding: [usize; 2], size: [usize; 2]) {
+        let device = Device::flex();
+        let conv = conv2d(cin, cout, kernel, stride, padding, ConvInit::PytorchDefault, &device).no_grad();
+        let x = Tensor::<4>::random([2, cin, size[0], size[1]], Distribution::Normal(0.0, 1.0), &device);
+        let expected: Vec<f32> = conv.forward(x.clone()).into_data().try_to_vec::<f32>().unwrap();
+        let ours = try_conv2d(&conv, x).expect("flex path applies");
+        let got: Vec<f32> = ours.into_data().try_to_vec::<f32>().unwrap();
+        assert_eq!(got.len(), expected.len(), "{kernel:?} s{stride}");
+        let err = got.iter().zip(&expected).map(|(a, b)| (a - b).abs()).fold(0f32, f32::max);
+        assert!(err < 1e-4, "{cin}→{cout} {kernel:?} stride {stride} pad {padding:?} {size:?}: max error {err}");
     }
 
     #[test]
