@@ -49,8 +49,8 @@ pub fn conv2d(
 /// `conv` applied to `x` ([B, C, H, W]): PyTorch's `nn.Conv2d.forward`.
 ///
 /// Every convolution of the networks goes through here. On plain (non-autodiff) f32 Flex tensors
-/// it runs [`crate::flex_conv`]'s im2col + gemm path, about twice as fast at LEAR's sizes as
-/// burn-flex's own; anything else (training, LibTorch) uses burn's `Conv2d::forward`.
+/// it runs lear-net's tiled im2col + gemm path (faster than burn-flex's own at these sizes:
+/// docs/benchmarks.md "Networks"); anything else (training, LibTorch) uses burn's `Conv2d::forward`.
 pub fn forward(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
     #[cfg(feature = "flex")]
     let x = match crate::flex_conv::try_conv2d(conv, x) {

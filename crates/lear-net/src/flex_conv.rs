@@ -1,14 +1,16 @@
-//! Inference convolution for the Flex backend: im2col tiles over NCHW data and one parallel
-//! gemm per tile (lear-reference.md §2.1 "Conv2d"; the arithmetic is the same convolution, only
+//! Inference convolution for the Flex backend: im2col row tiles over NCHW data, each with its
+//! own gemm, the tiles spread over the rayon pool (lear-reference.md §2.1 "Conv2d"; the arithmetic is the same convolution, only
 //! the summation order differs, as between any two BLAS libraries).
 //!
 //! Why it exists: burn-flex 0.22.1's convolution converts every input to NHWC and back in
 //! single-threaded loops and zero-fills an im2col buffer per 512-pixel tile, so at LEAR's sizes it
 //! spends as much time outside the gemm as inside and barely uses a second core (docs/benchmarks.md,
-//! "Networks"). Here the im2col rows are built straight from the NCHW planes in parallel (a shifted
-//! copy per kernel tap, zeros only where the padding is), the weights are used in place as the
-//! gemm's left operand, the bias seeds the output, and the `gemm` crate (the same one burn-flex
-//! uses, with its AVX-512 kernels switched on) parallelises each product over the rayon pool.
+//! "Networks"). Here each worker builds the im2col of a few output rows straight from the NCHW
+//! planes (a shifted copy per kernel tap, zeros only where the padding is) into a buffer that
+//! stays in L2, and multiplies it at once with the weights, used in place as the gemm's left
+//! operand, into the bias-seeded output (the `gemm` crate, the one burn-flex uses, with its
+//! AVX-512 kernels switched on). 1×1 convolutions need no im2col: one product per image, which
+//! the gemm itself spreads over the pool.
 //!
 //! Only plain f32 Flex tensors take this path: an autodiff tensor (training), another backend
 //! (LibTorch), grouped or dilated convolutions fall back to burn's `Conv2d::forward`, so the
@@ -23,10 +25,6 @@ use rayon::prelude::*;
 /// Upper bound on one im2col tile, in f32 elements (1 MiB): one tile per worker stays in L2
 /// between its im2col and its gemm; a tile is at least one output row.
 const TILE_ELEMENTS: usize = 1 << 18;
-
-/// Output columns of one block of the per-tap path, times the output channels (256 KiB of f32):
-/// the block's accumulator stays in L2 across the k_h·k_w taps.
-const TAP_BLOCK_ELEMENTS: usize = 1 << 16;
 
 /// A raw output pointer shared by parallel workers that write disjoint ranges.
 #[derive(Clone, Copy)]
@@ -148,10 +146,6 @@ impl ConvGeometry {
                 Some(bias) => out_image.par_chunks_mut(out_pixels).zip(bias).for_each(|(plane, &v)| plane.fill(v)),
                 None => {}
             }
-            if self.uses_tap_products() {
-                self.run_taps(image, weight, out_image);
-                continue;
-            }
             if self.is_pointwise() {
                 // The input planes already are the [C, H·W] right operand.
                 self.gemm(weight, image, out_pixels, out_image, 0, out_pixels);
@@ -169,112 +163,35 @@ impl ConvGeometry {
                 self.im2col(image, y0, y1, &mut cols);
                 // SAFETY: tile t writes only columns y0·W_out..y1·W_out of each output row, a
                 // range no other tile touches; `out_image` outlives the parallel loop.
-                unsafe { self.gemm_into(weight, 0, 1, self.taps(), &cols, tile_pixels, out_ptr.get().add(y0 * self.out_width), out_pixels, tile_pixels) };
+                unsafe { self.gemm_raw(weight, &cols, tile_pixels, out_ptr.get().add(y0 * self.out_width), out_pixels, tile_pixels, gemm::Parallelism::None) };
             });
         }
         out
     }
 
-    /// Stride-1 convolutions with many input channels skip the im2col: each kernel tap is one
-    /// gemm of K = C_in over the zero-padded input read at a shifted offset (the padded rows
-    /// are contiguous, so a tap's operand is a plain strided matrix), accumulated into an output
-    /// laid out on the padded width; the columns past W_out are computed and dropped. With
-    /// C_in ≥ 64 each product is large enough for the gemm to run at full speed, and the
-    /// k_h·k_w-fold copy of the input disappears.
-    fn uses_tap_products(&self) -> bool {
-        self.stride == [1, 1] && self.channels >= 64 && self.kernel != [1, 1]
-    }
-
-    /// [`Self::uses_tap_products`]'s path for one image; `out_image` holds the bias already.
-    fn run_taps(&self, image: &[f32], weight: &[f32], out_image: &mut [f32]) {
-        let [kh, kw] = self.kernel;
-        let padded_h = self.out_height + kh - 1;
-        let padded_w = self.out_width + kw - 1;
-        let plane = padded_h * padded_w;
-        let mut padded = vec![0f32; self.channels * plane];
-        padded.par_chunks_mut(plane).enumerate().for_each(|(c, dst)| {
-            let src = &image[c * self.height * self.width..(c + 1) * self.height * self.width];
-            for y in 0..self.height.min(padded_h - self.pad_top) {
-                let row = (y + self.pad_top) * padded_w + self.pad_left;
-                let n = self.width.min(padded_w - self.pad_left);
-                dst[row..row + n].copy_from_slice(&src[y * self.width..y * self.width + n]);
-            }
-        });
-        // Output on the padded width: column x < W_out of row y is output (y, x).
-        let grid = self.out_height * padded_w;
-        let n = (self.out_height - 1) * padded_w + self.out_width;
-        let out_pixels = self.out_height * self.out_width;
-        let mut wide = vec![0f32; self.out_channels * grid];
-        wide.par_chunks_mut(grid).zip(out_image.par_chunks(out_pixels)).for_each(|(dst, bias_plane)| {
-            dst.fill(bias_plane.first().copied().unwrap_or(0.0));
-        });
-        let taps_per_channel = kh * kw;
-        assert!(weight.len() >= self.out_channels * self.taps());
-        assert!(padded.len() >= (self.channels - 1) * plane + (kh - 1) * padded_w + kw - 1 + n && wide.len() >= (self.out_channels - 1) * grid + n);
-        let block = (TAP_BLOCK_ELEMENTS / self.out_channels).max(64);
-        let wide_ptr = SendPtr(wide.as_mut_ptr());
-        (0..n.div_ceil(block)).into_par_iter().for_each(|b| {
-            let j0 = b * block;
-            let nb = block.min(n - j0);
-            for ky in 0..kh {
-                for kx in 0..kw {
-                    let tap = ky * kw + kx;
-                    let offset = ky * padded_w + kx;
-                    // SAFETY: the asserts above bound every address: lhs (c_out, c) at
-                    // c_out·taps + c·kh·kw + tap, rhs (c, j) at c·plane + offset + j0 + j for
-                    // j < nb, dst (c_out, j) at c_out·grid + j0 + j; block b alone writes
-                    // columns j0..j0 + nb.
-                    unsafe {
-                        self.gemm_into(
-                            weight,
-                            tap,
-                            taps_per_channel,
-                            self.channels,
-                            &padded[offset + j0..],
-                            plane,
-                            wide_ptr.get().add(j0),
-                            grid,
-                            nb,
-                        )
-                    };
-                }
-            }
-        });
-        out_image.par_chunks_mut(out_pixels).zip(wide.par_chunks(grid)).for_each(|(dst, src)| {
-            for (d, s) in dst.chunks_exact_mut(self.out_width).zip(src.chunks(padded_w)) {
-                d.copy_from_slice(&s[..self.out_width]);
-            }
-        });
-    }
-
     /// `out[:, offset..offset + n] += weight · rhs` with `rhs` a row-major [taps, n] matrix of row
     /// stride `rhs_row`, and `out` row-major [C_out, H_out·W_out]; the gemm itself spreads
-    /// over the rayon pool (used for the 1×1 convolutions, one product per image).
+    /// over the rayon pool (the 1×1 convolutions: one product per image, no im2col).
     fn gemm(&self, weight: &[f32], rhs: &[f32], rhs_row: usize, out: &mut [f32], offset: usize, n: usize) {
-        let k = self.taps();
         let out_row = self.out_height * self.out_width;
-        assert!(weight.len() >= self.out_channels * k && rhs.len() >= (k - 1) * rhs_row + n && out.len() >= (self.out_channels - 1) * out_row + offset + n);
-        // SAFETY: the assert bounds every address of the three strided matrices; `out` is
+        assert!(weight.len() >= self.out_channels * self.taps() && rhs.len() >= (self.taps() - 1) * rhs_row + n);
+        assert!(out.len() >= (self.out_channels - 1) * out_row + offset + n);
+        // SAFETY: the asserts bound every address of the three strided matrices; `out` is
         // borrowed mutably and aliases neither input.
-        unsafe { self.gemm_with(weight, 0, 1, k, rhs, rhs_row, out.as_mut_ptr().add(offset), out_row, n, gemm::Parallelism::Rayon(0)) }
+        unsafe { self.gemm_raw(weight, rhs, rhs_row, out.as_mut_ptr().add(offset), out_row, n, gemm::Parallelism::Rayon(0)) }
     }
 
-    /// Single-threaded `dst += lhs · rhs` for one worker's block: lhs (c_out, c) =
-    /// `weight[c_out·taps + c·lhs_col + lhs_offset]`, rhs (c, j) = `rhs[c·rhs_row + j]`, dst
-    /// (c_out, j) = `*dst.add(c_out·dst_row + j)`, j < n, c < k.
+    /// `dst += weight · rhs`: weight [C_out, taps] row-major, rhs (r, j) = `rhs[r·rhs_row + j]`,
+    /// dst (c_out, j) = `*dst.add(c_out·dst_row + j)`, for j < n.
     ///
     /// # Safety
-    /// Every addressed element must be in bounds, and no other thread may access the dst block.
+    /// `weight` must hold C_out·taps elements, `rhs` (taps − 1)·rhs_row + n, every addressed dst
+    /// element must be in bounds, and no other thread may access those dst elements meanwhile.
     #[allow(clippy::too_many_arguments)]
-    unsafe fn gemm_into(&self, weight: &[f32], lhs_offset: usize, lhs_col: usize, k: usize, rhs: &[f32], rhs_row: usize, dst: *mut f32, dst_row: usize, n: usize) {
+    unsafe fn gemm_raw(&self, weight: &[f32], rhs: &[f32], rhs_row: usize, dst: *mut f32, dst_row: usize, n: usize, parallelism: gemm::Parallelism) {
+        let k = self.taps();
+        debug_assert!(weight.len() >= self.out_channels * k && rhs.len() >= (k - 1) * rhs_row + n);
         // SAFETY: forwarded from the caller.
-        unsafe { self.gemm_with(weight, lhs_offset, lhs_col, k, rhs, rhs_row, dst, dst_row, n, gemm::Parallelism::None) }
-    }
-
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn gemm_with(&self, weight: &[f32], lhs_offset: usize, lhs_col: usize, k: usize, rhs: &[f32], rhs_row: usize, dst: *mut f32, dst_row: usize, n: usize, parallelism: gemm::Parallelism) {
-        debug_assert!(rhs.len() >= (k - 1) * rhs_row + n);
-        // SAFETY: forwarded from the callers, which bound every address.
         unsafe {
             gemm::gemm(
                 self.out_channels,
@@ -284,9 +201,9 @@ impl ConvGeometry {
                 1,
                 dst_row as isize,
                 true,
-                weight.as_ptr().add(lhs_offset),
-                lhs_col as isize,
-                self.taps() as isize,
+                weight.as_ptr(),
+                1,
+                k as isize,
                 rhs.as_ptr(),
                 1,
                 rhs_row as isize,
@@ -362,7 +279,7 @@ mod tests {
             (9, 5, [1, 5], 1, [0, 2]),
             (9, 5, [5, 1], 1, [2, 0]),
             (4, 3, [3, 3], 1, [0, 0]),
-            // C_in ≥ 64: the per-tap products.
+            // Many input channels (several rows of taps per tile).
             (130, 6, [3, 3], 1, [1, 1]),
             (128, 5, [1, 5], 1, [0, 2]),
             (128, 5, [5, 1], 1, [2, 0]),
@@ -374,8 +291,7 @@ mod tests {
         }
     }
 
-    /// Large enough that the im2col path splits into several row tiles and the per-tap path
-    /// into several column blocks, run in parallel.
+    /// Large enough that the im2col splits into several row tiles, run in parallel.
     #[test]
     fn tiled_and_blocked_products_match_burns_convolution() {
         check_against_burn(32, 8, [3, 3], 1, [1, 1], [45, 40]);
