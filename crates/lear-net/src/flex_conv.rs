@@ -129,8 +129,10 @@ impl ConvGeometry {
         self.channels * self.kernel[0] * self.kernel[1]
     }
 
+    /// A 1×1 convolution whose output pixels are exactly the input pixels (stride 1, no padding
+    /// on any side).
     fn is_pointwise(&self) -> bool {
-        self.kernel == [1, 1] && self.stride == [1, 1] && self.pad_top == 0 && self.pad_left == 0
+        self.kernel == [1, 1] && self.out_height == self.height && self.out_width == self.width && self.pad_top == 0 && self.pad_left == 0
     }
 
     /// The convolution of `input` ([B, C, H, W]) with `weight` ([C_out, C, kh, kw]) plus `bias`,
@@ -142,13 +144,11 @@ impl ConvGeometry {
         let rows_per_tile = (TILE_ELEMENTS / (self.taps() * self.out_width).max(1)).clamp(1, self.out_height);
         for (b, out_image) in out.chunks_mut(self.out_channels * out_pixels).enumerate() {
             let image = &input[b * self.channels * in_pixels..(b + 1) * self.channels * in_pixels];
-            match bias {
-                Some(bias) => out_image.par_chunks_mut(out_pixels).zip(bias).for_each(|(plane, &v)| plane.fill(v)),
-                None => {}
+            if let Some(bias) = bias {
+                out_image.par_chunks_mut(out_pixels).zip(bias).for_each(|(plane, &v)| plane.fill(v));
             }
             if self.is_pointwise() {
-                // The input planes already are the [C, H·W] right operand.
-                self.gemm(weight, image, out_pixels, out_image, 0, out_pixels);
+                self.gemm_pointwise(weight, image, out_image);
                 continue;
             }
             // Row tiles run in parallel, each with its own im2col buffer and a single-threaded
@@ -169,16 +169,16 @@ impl ConvGeometry {
         out
     }
 
-    /// `out[:, offset..offset + n] += weight · rhs` with `rhs` a row-major [taps, n] matrix of row
-    /// stride `rhs_row`, and `out` row-major [C_out, H_out·W_out]; the gemm itself spreads
-    /// over the rayon pool (the 1×1 convolutions: one product per image, no im2col).
-    fn gemm(&self, weight: &[f32], rhs: &[f32], rhs_row: usize, out: &mut [f32], offset: usize, n: usize) {
-        let out_row = self.out_height * self.out_width;
-        assert!(weight.len() >= self.out_channels * self.taps() && rhs.len() >= (self.taps() - 1) * rhs_row + n);
-        assert!(out.len() >= (self.out_channels - 1) * out_row + offset + n);
-        // SAFETY: the asserts bound every address of the three strided matrices; `out` is
-        // borrowed mutably and aliases neither input.
-        unsafe { self.gemm_raw(weight, rhs, rhs_row, out.as_mut_ptr().add(offset), out_row, n, gemm::Parallelism::Rayon(0)) }
+    /// `out_image += weight · image` for a 1×1, stride-1, unpadded convolution: the input planes
+    /// already are the [C, H·W] right operand, so there is no im2col, and the single product
+    /// spreads over the rayon pool inside the gemm.
+    fn gemm_pointwise(&self, weight: &[f32], image: &[f32], out_image: &mut [f32]) {
+        let pixels = self.out_height * self.out_width;
+        assert!(weight.len() >= self.out_channels * self.taps() && image.len() >= self.taps() * pixels);
+        assert!(out_image.len() >= self.out_channels * pixels);
+        // SAFETY: the asserts bound every address of the three row-major matrices; `out_image`
+        // is borrowed mutably and aliases neither input.
+        unsafe { self.gemm_raw(weight, image, pixels, out_image.as_mut_ptr(), pixels, pixels, gemm::Parallelism::Rayon(0)) }
     }
 
     /// `dst += weight · rhs`: weight [C_out, taps] row-major, rhs (r, j) = `rhs[r·rhs_row + j]`,
@@ -276,6 +276,7 @@ mod tests {
             (5, 6, [3, 3], 2, [1, 1]),
             (6, 4, [1, 1], 1, [0, 0]),
             (6, 4, [1, 1], 2, [0, 0]),
+            (6, 4, [1, 1], 1, [1, 1]),
             (9, 5, [1, 5], 1, [0, 2]),
             (9, 5, [5, 1], 1, [2, 0]),
             (4, 3, [3, 3], 1, [0, 0]),
