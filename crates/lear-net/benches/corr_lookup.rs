@@ -34,9 +34,16 @@ fn bench(c: &mut Criterion) {
     let pyramid = CorrPyramid::new(f1.clone(), f2.clone(), 4);
     let mut g = c.benchmark_group("corr_lookup_36x64_r4");
     g.sample_size(20);
-    g.bench_function("gather fwd", |b| b.iter(|| pyramid.lookup(coords.clone(), 4).sum().into_scalar::<f32>()));
+    g.bench_function("gather fwd", |b| {
+        b.iter(|| pyramid.lookup(coords.clone(), 4).sum().into_scalar::<f32>())
+    });
     g.bench_function("grid_sample fwd", |b| {
-        b.iter(|| pyramid.lookup_grid_sample(coords.clone(), 4).sum().into_scalar::<f32>())
+        b.iter(|| {
+            pyramid
+                .lookup_grid_sample(coords.clone(), 4)
+                .sum()
+                .into_scalar::<f32>()
+        })
     });
 
     let ad = device.autodiff();
@@ -46,10 +53,18 @@ fn bench(c: &mut Criterion) {
         let f1 = f1.clone().require_grad();
         let f2 = f2.clone().require_grad();
         let p = CorrPyramid::new(f1.clone(), f2.clone(), 4);
-        let out = if fast { p.lookup(coords.clone(), 4) } else { p.lookup_grid_sample(coords.clone(), 4) };
+        let out = if fast {
+            p.lookup(coords.clone(), 4)
+        } else {
+            p.lookup_grid_sample(coords.clone(), 4)
+        };
         let grads = (out * weights.clone()).sum().backward();
-        f1.grad(&grads).map(|g| g.sum().into_scalar::<f32>()).unwrap_or(0.0)
-            + f2.grad(&grads).map(|g| g.sum().into_scalar::<f32>()).unwrap_or(0.0)
+        f1.grad(&grads)
+            .map(|g| g.sum().into_scalar::<f32>())
+            .unwrap_or(0.0)
+            + f2.grad(&grads)
+                .map(|g| g.sum().into_scalar::<f32>())
+                .unwrap_or(0.0)
     };
     g.bench_function("corr + gather fwd+bwd", |b| b.iter(|| fwd_bwd(true)));
     g.bench_function("corr + grid_sample fwd+bwd", |b| b.iter(|| fwd_bwd(false)));

@@ -71,18 +71,30 @@ pub struct EdgeGuidedOutput {
 impl BackboneEdge {
     /// Builds the variant `guidance` with `config`'s RAFT widths and official VGG widths.
     /// Initialisation as the official classes: PyTorch default for HED, RAFT's for the encoders.
-    pub fn new(config: &NetConfig, guidance: EdgeGuidance, device: &Device) -> Result<Self, NetError> {
+    pub fn new(
+        config: &NetConfig,
+        guidance: EdgeGuidance,
+        device: &Device,
+    ) -> Result<Self, NetError> {
         config.validate()?;
         let depth_channels = match guidance {
             EdgeGuidance::DirectMask => 1,
             EdgeGuidance::Concat => 2,
         };
-        let encoder = |cin, cout, norm| BasicEncoderConfig::new(cin, cout, norm).with_widths(config.encoder_widths).init(device);
+        let encoder = |cin, cout, norm| {
+            BasicEncoderConfig::new(cin, cout, norm)
+                .with_widths(config.encoder_widths)
+                .init(device)
+        };
         Ok(Self {
             edge_detector: EdgeDetectorConfig::new().init(device),
             fnet_event: encoder(2, config.feature_dim, NormFn::Instance),
             fnet_lidar: encoder(depth_channels, config.feature_dim, NormFn::Instance),
-            cnet: encoder(depth_channels, config.hidden_dim + config.context_dim, NormFn::Batch),
+            cnet: encoder(
+                depth_channels,
+                config.hidden_dim + config.context_dim,
+                NormFn::Batch,
+            ),
             update_block: BasicUpdateBlock::new(config, device),
             config: config.clone(),
             guidance,
@@ -96,7 +108,9 @@ impl BackboneEdge {
         match self.guidance {
             EdgeGuidance::DirectMask => {
                 // Commit 621cfa1's EdgeDetector maps its (raw depth) input by (x + 1)/2 · 255.
-                let p = self.edge_detector.forward((depth.clone() + 1.0) / 2.0 * 255.0);
+                let p = self
+                    .edge_detector
+                    .forward((depth.clone() + 1.0) / 2.0 * 255.0);
                 let masked = depth * p.clone();
                 let min = masked.clone().min().reshape([1, 1, 1, 1]);
                 let max = masked.clone().max().reshape([1, 1, 1, 1]);
@@ -115,10 +129,20 @@ impl BackboneEdge {
     ///
     /// `depth` [B, 1, H, W] in [0, ≈1], `event` [B, 2, H, W] in [0, 1]; H, W multiples of 8
     /// and ≥ [`NetConfig::min_input_size`] (else an error).
-    pub fn forward(&self, depth: Tensor<4>, event: Tensor<4>, iters: usize, keep_all: bool) -> Result<EdgeGuidedOutput, NetError> {
+    pub fn forward(
+        &self,
+        depth: Tensor<4>,
+        event: Tensor<4>,
+        iters: usize,
+        keep_all: bool,
+    ) -> Result<EdgeGuidedOutput, NetError> {
         self.config.check_depth_event_inputs(&depth, &event)?;
         if iters == 0 {
-            return Err(NetError::Config { field: "iters", value: "0".into(), reason: "at least one iteration is needed" });
+            return Err(NetError::Config {
+                field: "iters",
+                value: "0".into(),
+                reason: "at least one iteration is needed",
+            });
         }
         let (image1, edge_prob) = self.guide(depth);
         let image1 = image1 * 2.0 - 1.0;
@@ -140,7 +164,12 @@ impl BackboneEdge {
         for _ in 0..iters {
             coords1 = coords1.detach();
             let corr = pyramid.lookup(coords1.clone(), self.config.corr_radius);
-            let update = self.update_block.forward(net, inp.clone(), corr, coords1.clone() - coords0.clone());
+            let update = self.update_block.forward(
+                net,
+                inp.clone(),
+                corr,
+                coords1.clone() - coords0.clone(),
+            );
             net = update.net;
             coords1 = coords1 + update.delta_flow;
             let flow8 = coords1.clone() - coords0.clone();
@@ -151,7 +180,14 @@ impl BackboneEdge {
             last = Some((flow_up, flow8));
         }
         let (flow_up, flow8) = last.expect("iters ≥ 1 was checked");
-        Ok(EdgeGuidedOutput { flow: FlowOutput { flow_up, flow8, flow_up_all }, edge_prob })
+        Ok(EdgeGuidedOutput {
+            flow: FlowOutput {
+                flow_up,
+                flow8,
+                flow_up_all,
+            },
+            edge_prob,
+        })
     }
 }
 
@@ -167,23 +203,32 @@ mod tests {
         // mean and variance (2 × 1,440).
         let device = crate::test_device();
         let bn_running = 2 * 1_440;
-        let concat = BackboneEdge::new(&NetConfig::default(), EdgeGuidance::Concat, &device).unwrap();
+        let concat =
+            BackboneEdge::new(&NetConfig::default(), EdgeGuidance::Concat, &device).unwrap();
         assert_eq!(concat.num_params(), 21_029_995 + bn_running);
-        let direct = BackboneEdge::new(&NetConfig::default(), EdgeGuidance::DirectMask, &device).unwrap();
-        assert_eq!(direct.num_params(), 14_713_536 + 1_483 + 6_308_704 + bn_running);
+        let direct =
+            BackboneEdge::new(&NetConfig::default(), EdgeGuidance::DirectMask, &device).unwrap();
+        assert_eq!(
+            direct.num_params(),
+            14_713_536 + 1_483 + 6_308_704 + bn_running
+        );
     }
 
     #[test]
     fn direct_mask_normalises_the_masked_depth_to_the_unit_range() {
         let device = crate::test_device();
-        let model = BackboneEdge::new(&NetConfig::tiny(), EdgeGuidance::DirectMask, &device).unwrap();
+        let model =
+            BackboneEdge::new(&NetConfig::tiny(), EdgeGuidance::DirectMask, &device).unwrap();
         let depth = Tensor::<4>::random([2, 1, 32, 32], Distribution::Uniform(0.0, 1.0), &device);
         let (guided, p) = model.guide(depth);
         assert_eq!(guided.dims(), [2, 1, 32, 32]);
         assert_eq!(p.dims(), [2, 1, 32, 32]);
         let min = guided.clone().min().into_scalar::<f32>();
         let max = guided.max().into_scalar::<f32>();
-        assert!(min.abs() < 1e-6 && max > 0.99 && max < 1.0, "min {min} max {max}");
+        assert!(
+            min.abs() < 1e-6 && max > 0.99 && max < 1.0,
+            "min {min} max {max}"
+        );
     }
 
     #[test]
@@ -194,13 +239,28 @@ mod tests {
         let event = Tensor::<4>::random([1, 2, 32, 40], Distribution::Uniform(0.0, 1.0), &device);
         let (guided, p) = model.guide(depth.clone());
         let diff = |a: Tensor<4>, b: Tensor<4>| (a - b).abs().max().into_scalar::<f32>();
-        assert_eq!(diff(guided.clone().slice([0..1, 0..1, 0..32, 0..40]), depth.clone()), 0.0);
+        assert_eq!(
+            diff(
+                guided.clone().slice([0..1, 0..1, 0..32, 0..40]),
+                depth.clone()
+            ),
+            0.0
+        );
         assert_eq!(diff(guided.slice([0..1, 1..2, 0..32, 0..40]), p), 0.0);
         let out = model.forward(depth, event, 2, true).unwrap();
         assert_eq!(out.flow.flow_up.dims(), [1, 2, 32, 40]);
         assert_eq!(out.flow.flow_up_all.len(), 2);
         assert_eq!(out.edge_prob.dims(), [1, 1, 32, 40]);
         let bad = Tensor::<4>::zeros([1, 1, 24, 40], &device);
-        assert!(model.forward(bad.clone(), Tensor::zeros([1, 2, 24, 40], &device), 1, false).is_err());
+        assert!(
+            model
+                .forward(
+                    bad.clone(),
+                    Tensor::zeros([1, 2, 24, 40], &device),
+                    1,
+                    false
+                )
+                .is_err()
+        );
     }
 }

@@ -101,7 +101,11 @@ impl NetConfig {
         ];
         for (field, value) in positive {
             if value == 0 {
-                return Err(NetError::Config { field, value: "0".into(), reason: "must be positive" });
+                return Err(NetError::Config {
+                    field,
+                    value: "0".into(),
+                    reason: "must be positive",
+                });
             }
         }
         if self.motion_flow_widths[1] == 0 {
@@ -136,10 +140,25 @@ impl NetConfig {
 
     /// Rejects input sizes the official network cannot handle (lear-reference.md §2.9; the fixture
     /// README "Resolution": H or W < 128 gives NaN, non-multiples of 8 break the 1/8 grid).
-    pub fn check_input_size(&self, field: &'static str, height: usize, width: usize) -> Result<(), NetError> {
+    pub fn check_input_size(
+        &self,
+        field: &'static str,
+        height: usize,
+        width: usize,
+    ) -> Result<(), NetError> {
         let min_size = self.min_input_size();
-        if !height.is_multiple_of(8) || !width.is_multiple_of(8) || height < min_size || width < min_size {
-            return Err(NetError::InputSize { field, height, width, min_size, levels: self.corr_levels });
+        if !height.is_multiple_of(8)
+            || !width.is_multiple_of(8)
+            || height < min_size
+            || width < min_size
+        {
+            return Err(NetError::InputSize {
+                field,
+                height,
+                width,
+                min_size,
+                levels: self.corr_levels,
+            });
         }
         Ok(())
     }
@@ -147,10 +166,18 @@ impl NetConfig {
     /// Checks the network inputs of every architecture (EVLoc, LEAR, the ablations): `depth`
     /// [B, 1, H, W] and `event` [B, 2, H, W] with the depth's B, H and W, the size accepted by
     /// [`Self::check_input_size`].
-    pub fn check_depth_event_inputs(&self, depth: &Tensor<4>, event: &Tensor<4>) -> Result<(), NetError> {
+    pub fn check_depth_event_inputs(
+        &self,
+        depth: &Tensor<4>,
+        event: &Tensor<4>,
+    ) -> Result<(), NetError> {
         let [b, c, h, w] = depth.dims();
         if c != 1 {
-            return Err(NetError::InputShape { field: "depth", shape: depth.dims().to_vec(), expected: "[B, 1, H, W]".into() });
+            return Err(NetError::InputShape {
+                field: "depth",
+                shape: depth.dims().to_vec(),
+                expected: "[B, 1, H, W]".into(),
+            });
         }
         if event.dims() != [b, 2, h, w] {
             return Err(NetError::InputShape {
@@ -182,7 +209,14 @@ mod tests {
         let c = NetConfig::default();
         assert!(c.check_input_size("depth", 128, 160).is_ok());
         assert!(c.check_input_size("depth", 288, 512).is_ok());
-        for (h, w) in [(96, 128), (64, 160), (120, 128), (128, 120), (130, 160), (128, 164)] {
+        for (h, w) in [
+            (96, 128),
+            (64, 160),
+            (120, 128),
+            (128, 120),
+            (130, 160),
+            (128, 164),
+        ] {
             let err = c.check_input_size("depth", h, w).unwrap_err().to_string();
             assert!(err.contains("depth") && err.contains("128"), "{err}");
         }
@@ -193,20 +227,47 @@ mod tests {
         let c = NetConfig::default();
         let device = crate::test_device();
         let zeros = |shape: [usize; 4]| Tensor::<4>::zeros(shape, &device);
-        assert!(c.check_depth_event_inputs(&zeros([2, 1, 128, 160]), &zeros([2, 2, 128, 160])).is_ok());
-        let err = c.check_depth_event_inputs(&zeros([1, 2, 128, 160]), &zeros([1, 2, 128, 160])).unwrap_err().to_string();
-        assert!(err.contains("`depth`") && err.contains("[B, 1, H, W]"), "{err}");
-        for event in [[1, 1, 128, 160], [2, 2, 128, 160], [1, 2, 136, 160], [1, 2, 128, 168]] {
-            let err = c.check_depth_event_inputs(&zeros([1, 1, 128, 160]), &zeros(event)).unwrap_err().to_string();
-            assert!(err.contains("`event`") && err.contains("[1, 2, 128, 160]"), "{event:?}: {err}");
+        assert!(
+            c.check_depth_event_inputs(&zeros([2, 1, 128, 160]), &zeros([2, 2, 128, 160]))
+                .is_ok()
+        );
+        let err = c
+            .check_depth_event_inputs(&zeros([1, 2, 128, 160]), &zeros([1, 2, 128, 160]))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("`depth`") && err.contains("[B, 1, H, W]"),
+            "{err}"
+        );
+        for event in [
+            [1, 1, 128, 160],
+            [2, 2, 128, 160],
+            [1, 2, 136, 160],
+            [1, 2, 128, 168],
+        ] {
+            let err = c
+                .check_depth_event_inputs(&zeros([1, 1, 128, 160]), &zeros(event))
+                .unwrap_err()
+                .to_string();
+            assert!(
+                err.contains("`event`") && err.contains("[1, 2, 128, 160]"),
+                "{event:?}: {err}"
+            );
         }
-        let err = c.check_depth_event_inputs(&zeros([1, 1, 120, 160]), &zeros([1, 2, 120, 160])).unwrap_err().to_string();
+        let err = c
+            .check_depth_event_inputs(&zeros([1, 1, 120, 160]), &zeros([1, 2, 120, 160]))
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("120×160"), "{err}");
     }
 
     #[test]
     fn rejects_zero_widths() {
-        let err = NetConfig::default().with_hidden_dim(0).validate().unwrap_err().to_string();
+        let err = NetConfig::default()
+            .with_hidden_dim(0)
+            .validate()
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("hidden_dim"), "{err}");
         assert!(NetConfig::default().with_motion_dim(2).validate().is_err());
     }

@@ -4,9 +4,9 @@
 //! helpers write PyTorch's out so that a model trained from scratch starts like the official one.
 
 use burn::nn::conv::{Conv2d, Conv2dConfig};
+use burn::nn::{Initializer, PaddingConfig2d};
 use burn::tensor::module::conv2d as conv2d_op;
 use burn::tensor::ops::ConvOptions;
-use burn::nn::{Initializer, PaddingConfig2d};
 use burn::tensor::{Device, Tensor};
 
 /// How a convolution is initialised.
@@ -31,17 +31,30 @@ pub fn conv2d(
     init: ConvInit,
     device: &Device,
 ) -> Conv2d {
-    let pytorch_default = Initializer::KaimingUniform { gain: 1.0 / 3f64.sqrt(), fan_out_only: false };
+    let pytorch_default = Initializer::KaimingUniform {
+        gain: 1.0 / 3f64.sqrt(),
+        fan_out_only: false,
+    };
     let mut conv = Conv2dConfig::new([cin, cout], kernel)
         .with_stride([stride, stride])
-        .with_padding(PaddingConfig2d::Explicit(padding[0], padding[1], padding[0], padding[1]))
+        .with_padding(PaddingConfig2d::Explicit(
+            padding[0], padding[1], padding[0], padding[1],
+        ))
         .with_initializer(pytorch_default)
         .init(device);
     if init == ConvInit::KaimingFanOut {
         let fan_in = cin * kernel[0] * kernel[1];
         let fan_out = cout * kernel[0] * kernel[1];
-        let kaiming = Initializer::KaimingNormal { gain: 2f64.sqrt(), fan_out_only: true };
-        conv.weight = kaiming.init_with([cout, cin, kernel[0], kernel[1]], Some(fan_in), Some(fan_out), device);
+        let kaiming = Initializer::KaimingNormal {
+            gain: 2f64.sqrt(),
+            fan_out_only: true,
+        };
+        conv.weight = kaiming.init_with(
+            [cout, cin, kernel[0], kernel[1]],
+            Some(fan_in),
+            Some(fan_out),
+            device,
+        );
     }
     conv
 }
@@ -67,7 +80,9 @@ pub fn forward(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
 ///
 /// Panics if `convs` is empty or their geometries differ (a programming error, not input data).
 pub fn forward_stacked(convs: &[&Conv2d], x: Tensor<4>) -> Vec<Tensor<4>> {
-    let first = convs.first().expect("forward_stacked needs at least one convolution");
+    let first = convs
+        .first()
+        .expect("forward_stacked needs at least one convolution");
     assert!(
         convs.iter().all(|c| c.kernel_size == first.kernel_size
             && c.stride == first.stride
@@ -85,16 +100,44 @@ pub fn forward_stacked(convs: &[&Conv2d], x: Tensor<4>) -> Vec<Tensor<4>> {
     };
     let widths: Vec<usize> = convs.iter().map(|c| c.weight.dims()[0]).collect();
     let weight = Tensor::cat(convs.iter().map(|c| c.weight.val()).collect(), 0);
-    let bias = first.bias.as_ref().map(|_| Tensor::cat(convs.iter().filter_map(|c| c.bias.as_ref().map(|b| b.val())).collect(), 0));
+    let bias = first.bias.as_ref().map(|_| {
+        Tensor::cat(
+            convs
+                .iter()
+                .filter_map(|c| c.bias.as_ref().map(|b| b.val()))
+                .collect(),
+            0,
+        )
+    });
     #[cfg(feature = "flex")]
     let x = crate::flex_conv::try_conv2d_with(first, weight.clone(), bias.clone(), x);
     #[cfg(feature = "flex")]
     let y = match x {
         Ok(y) => y,
-        Err(x) => conv2d_op(x, weight, bias, ConvOptions::new_with_padding(first.stride, [(top, bottom), (left, right)], first.dilation, first.groups)),
+        Err(x) => conv2d_op(
+            x,
+            weight,
+            bias,
+            ConvOptions::new_with_padding(
+                first.stride,
+                [(top, bottom), (left, right)],
+                first.dilation,
+                first.groups,
+            ),
+        ),
     };
     #[cfg(not(feature = "flex"))]
-    let y = conv2d_op(x, weight, bias, ConvOptions::new_with_padding(first.stride, [(top, bottom), (left, right)], first.dilation, first.groups));
+    let y = conv2d_op(
+        x,
+        weight,
+        bias,
+        ConvOptions::new_with_padding(
+            first.stride,
+            [(top, bottom), (left, right)],
+            first.dilation,
+            first.groups,
+        ),
+    );
     let [b, _, h, w] = y.dims();
     let mut start = 0;
     widths
@@ -115,16 +158,35 @@ mod tests {
     fn initialisations_have_pytorchs_scales() {
         let device = crate::test_device();
         let conv = conv2d(64, 128, [3, 3], 1, [1, 1], ConvInit::KaimingFanOut, &device);
-        let w: Vec<f32> = conv.weight.val().into_data().try_into_vec_as::<f32>().unwrap();
+        let w: Vec<f32> = conv
+            .weight
+            .val()
+            .into_data()
+            .try_into_vec_as::<f32>()
+            .unwrap();
         let std = (w.iter().map(|v| v * v).sum::<f32>() / w.len() as f32).sqrt();
         let expected = (2.0f32 / (128.0 * 9.0)).sqrt();
-        assert!((std / expected - 1.0).abs() < 0.05, "std {std} vs {expected}");
-        let bias: Vec<f32> = conv.bias.unwrap().val().into_data().try_into_vec_as::<f32>().unwrap();
+        assert!(
+            (std / expected - 1.0).abs() < 0.05,
+            "std {std} vs {expected}"
+        );
+        let bias: Vec<f32> = conv
+            .bias
+            .unwrap()
+            .val()
+            .into_data()
+            .try_into_vec_as::<f32>()
+            .unwrap();
         let bound = 1.0 / (64.0f32 * 9.0).sqrt();
         assert!(bias.iter().all(|b| b.abs() <= bound));
 
         let conv = conv2d(16, 8, [1, 5], 1, [0, 2], ConvInit::PytorchDefault, &device);
-        let w: Vec<f32> = conv.weight.val().into_data().try_into_vec_as::<f32>().unwrap();
+        let w: Vec<f32> = conv
+            .weight
+            .val()
+            .into_data()
+            .try_into_vec_as::<f32>()
+            .unwrap();
         let bound = 1.0 / 80f32.sqrt();
         assert!(w.iter().all(|v| v.abs() <= bound));
         assert!(w.iter().any(|v| v.abs() > 0.8 * bound));
@@ -139,7 +201,10 @@ mod tests {
         let x = Tensor::<4>::random([1, 6, 7, 9], Distribution::Normal(0.0, 1.0), &device);
         let parts = forward_stacked(&[&a, &b], x.clone());
         for (part, conv) in parts.into_iter().zip([&a, &b]) {
-            let err = (part - conv.forward(x.clone())).abs().max().into_scalar::<f32>();
+            let err = (part - conv.forward(x.clone()))
+                .abs()
+                .max()
+                .into_scalar::<f32>();
             assert!(err < 1e-5, "{err}");
         }
     }

@@ -53,7 +53,14 @@ impl CorrPyramid {
             starts.push(start);
             start += hl * wl;
         }
-        Self { flat: Tensor::cat(parts, 1), sizes, starts, batch: b, height: h, width: w }
+        Self {
+            flat: Tensor::cat(parts, 1),
+            sizes,
+            starts,
+            batch: b,
+            height: h,
+            width: w,
+        }
     }
 
     /// Number of pyramid levels.
@@ -70,7 +77,10 @@ impl CorrPyramid {
     fn level(&self, l: usize) -> Tensor<3> {
         let [hl, wl] = self.sizes[l];
         let n = self.batch * self.height * self.width;
-        self.flat.clone().slice([0..n, self.starts[l]..self.starts[l] + hl * wl]).reshape([n, hl, wl])
+        self.flat
+            .clone()
+            .slice([0..n, self.starts[l]..self.starts[l] + hl * wl])
+            .reshape([n, hl, wl])
     }
 
     /// Windowed lookup at `coords` [B, 2, H, W] (x, y in 1/8 pixels): for each level l, the
@@ -100,7 +110,8 @@ impl CorrPyramid {
         let base = centre.clone().floor();
         let frac = centre - base.clone();
         let base = base.int();
-        let offsets = Tensor::<1, Int>::arange(-(radius as i64)..(radius as i64 + 2), &device).reshape([1, 1, k]);
+        let offsets = Tensor::<1, Int>::arange(-(radius as i64)..(radius as i64 + 2), &device)
+            .reshape([1, 1, k]);
         let ix = base.clone().slice([0..n, 0..nl, 0..1]) + offsets.clone(); // [n, L, k]
         let iy = base.slice([0..n, 0..nl, 1..2]) + offsets;
         let inside = |i: Tensor<3, Int>, size: Tensor<3, Int>| {
@@ -110,12 +121,16 @@ impl CorrPyramid {
         let valid_x = inside(ix.clone(), widths.clone());
         let valid_y = inside(iy.clone(), heights);
         let valid = valid_y.reshape([n, nl, k, 1]) * valid_x.reshape([n, nl, 1, k]); // [n, L, k, k]
-        let index = starts.reshape([1, nl, 1, 1]) + iy.reshape([n, nl, k, 1]) * widths.reshape([1, nl, 1, 1])
+        let index = starts.reshape([1, nl, 1, 1])
+            + iy.reshape([n, nl, k, 1]) * widths.reshape([1, nl, 1, 1])
             + ix.reshape([n, nl, 1, k]);
         // Outside positions read element 0 and are zeroed by the mask.
         let index = (index * valid.clone()).reshape([n, nl * k * k]);
         let patch = self.flat.clone().gather(1, index).reshape([n, nl, k, k]) * valid.float();
-        let fx = frac.clone().slice([0..n, 0..nl, 0..1]).reshape([n, nl, 1, 1]);
+        let fx = frac
+            .clone()
+            .slice([0..n, 0..nl, 0..1])
+            .reshape([n, nl, 1, 1]);
         let fy = frac.slice([0..n, 0..nl, 1..2]).reshape([n, nl, 1, 1]);
         // Blend rows (y) then columns (x): window[n, l, y, x].
         let top = patch.clone().slice([0..n, 0..nl, 0..win, 0..k]);
@@ -125,7 +140,10 @@ impl CorrPyramid {
         let right = rows.slice([0..n, 0..nl, 0..win, 1..k]);
         let window = left.clone() + (right - left) * fx;
         let channels = nl * win * win;
-        window.swap_dims(2, 3).reshape([b, h, w, channels]).permute([0, 3, 1, 2])
+        window
+            .swap_dims(2, 3)
+            .reshape([b, h, w, channels])
+            .permute([0, 3, 1, 2])
     }
 
     /// The same lookup as [`lookup`](Self::lookup) written as RAFT writes it: one
@@ -149,7 +167,9 @@ impl CorrPyramid {
             out.push(sampled.reshape([n, win * win]));
         }
         let channels = self.sizes.len() * win * win;
-        Tensor::cat(out, 1).reshape([b, h, w, channels]).permute([0, 3, 1, 2])
+        Tensor::cat(out, 1)
+            .reshape([b, h, w, channels])
+            .permute([0, 3, 1, 2])
     }
 }
 
@@ -221,8 +241,17 @@ mod tests {
         let p = CorrPyramid::new(f1, f2, 1);
         let out = p.lookup(coords_grid(1, 3, 3, &device), 1);
         // Source (0,0): target offset (dx=+1, dy=0) → channel 3·(1+1) + (0+1) = 7.
-        let v: Vec<f32> = out.slice([0..1, 0..9, 0..1, 0..1]).into_data().try_into_vec_as().unwrap();
-        let hot: Vec<usize> = v.iter().enumerate().filter(|(_, x)| **x > 0.5).map(|(i, _)| i).collect();
+        let v: Vec<f32> = out
+            .slice([0..1, 0..9, 0..1, 0..1])
+            .into_data()
+            .try_into_vec_as()
+            .unwrap();
+        let hot: Vec<usize> = v
+            .iter()
+            .enumerate()
+            .filter(|(_, x)| **x > 0.5)
+            .map(|(i, _)| i)
+            .collect();
         assert_eq!(hot, vec![7], "{v:?}");
     }
 
@@ -230,14 +259,22 @@ mod tests {
     fn fast_lookup_gradients_equal_grid_sample_gradients() {
         let device = crate::test_device().autodiff();
         let (h, w) = (4, 6);
-        let f1 = Tensor::<4>::random([1, 4, h, w], Distribution::Normal(0.0, 1.0), &device).require_grad();
+        let f1 = Tensor::<4>::random([1, 4, h, w], Distribution::Normal(0.0, 1.0), &device)
+            .require_grad();
         let f2 = Tensor::<4>::random([1, 4, h, w], Distribution::Normal(0.0, 1.0), &device);
         let flow = Tensor::<4>::random([1, 2, h, w], Distribution::Uniform(-3.0, 3.0), &device);
-        let coords = (coords_grid(1, h, w, &device) + flow).detach().require_grad();
-        let weights = Tensor::<4>::random([1, 2 * 25, h, w], Distribution::Normal(0.0, 1.0), &device);
+        let coords = (coords_grid(1, h, w, &device) + flow)
+            .detach()
+            .require_grad();
+        let weights =
+            Tensor::<4>::random([1, 2 * 25, h, w], Distribution::Normal(0.0, 1.0), &device);
         let grads = |fast: bool| {
             let p = CorrPyramid::new(f1.clone(), f2.clone(), 2);
-            let out = if fast { p.lookup(coords.clone(), 2) } else { p.lookup_grid_sample(coords.clone(), 2) };
+            let out = if fast {
+                p.lookup(coords.clone(), 2)
+            } else {
+                p.lookup_grid_sample(coords.clone(), 2)
+            };
             let g = (out * weights.clone()).sum().backward();
             (f1.grad(&g).unwrap(), coords.grad(&g).unwrap())
         };

@@ -36,7 +36,13 @@ pub const VGG_CONVS: [usize; 5] = [2, 2, 3, 3, 3];
 ///
 /// `init`: [`ConvInit::KaimingFanOut`] inside `Encoder_Edge_Fusion` (§2.3.1),
 /// [`ConvInit::PytorchDefault`] in HEAD's stand-alone `EdgeDetector` (§2.8).
-pub fn vgg_stage(index: usize, in_channels: usize, width: usize, init: ConvInit, device: &Device) -> VggStage {
+pub fn vgg_stage(
+    index: usize,
+    in_channels: usize,
+    width: usize,
+    init: ConvInit,
+    device: &Device,
+) -> VggStage {
     let mut slots: VggStage = Vec::new();
     if index > 0 {
         slots.push(None); // MaxPool2d(2, 2)
@@ -125,7 +131,15 @@ impl DecoderEdgeConfig {
             netScoreThr: score(self.channels[2]),
             netScoreFou: score(self.channels[3]),
             netScoreFiv: score(self.channels[4]),
-            netCombine: vec![conv2d(5, 1, [1, 1], 1, [0, 0], ConvInit::PytorchDefault, device)],
+            netCombine: vec![conv2d(
+                5,
+                1,
+                [1, 1],
+                1,
+                [0, 0],
+                ConvInit::PytorchDefault,
+                device,
+            )],
         }
     }
 }
@@ -134,7 +148,13 @@ impl DecoderEdge {
     /// The `netCombine` conv output before the sigmoid: [N, 1, H, W] (the edge logit).
     pub fn forward_logit(&self, features: &EdgeFeatures) -> Tensor<4> {
         let decoder = DecoderEdgeRef {
-            scores: [&self.netScoreOne, &self.netScoreTwo, &self.netScoreThr, &self.netScoreFou, &self.netScoreFiv],
+            scores: [
+                &self.netScoreOne,
+                &self.netScoreTwo,
+                &self.netScoreThr,
+                &self.netScoreFou,
+                &self.netScoreFiv,
+            ],
             combine: &self.netCombine[0],
         };
         decoder.logit(features)
@@ -215,7 +235,9 @@ impl EdgeDetectorConfig {
                 stage
             })
             .collect();
-        let decoder = DecoderEdgeConfig::new().with_channels(self.widths).init(device);
+        let decoder = DecoderEdgeConfig::new()
+            .with_channels(self.widths)
+            .init(device);
         let mut take = || stages.remove(0);
         EdgeDetector {
             netVggOne: take(),
@@ -242,14 +264,27 @@ impl EdgeDetector {
         let e3 = vgg_stage_forward(&self.netVggThr, e2.clone());
         let e4 = vgg_stage_forward(&self.netVggFou, e3.clone());
         let e5 = vgg_stage_forward(&self.netVggFiv, e4.clone());
-        EdgeFeatures { input_size: [h, w], e1, e2, e3, e4, e5 }
+        EdgeFeatures {
+            input_size: [h, w],
+            e1,
+            e2,
+            e3,
+            e4,
+            e5,
+        }
     }
 
     /// Edge probability of an already scaled input `x` ([N, C, H, W] → [N, 1, H, W]).
     pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
         let features = self.features(x);
         let decoder = DecoderEdgeRef {
-            scores: [&self.netScoreOne, &self.netScoreTwo, &self.netScoreThr, &self.netScoreFou, &self.netScoreFiv],
+            scores: [
+                &self.netScoreOne,
+                &self.netScoreTwo,
+                &self.netScoreThr,
+                &self.netScoreFou,
+                &self.netScoreFiv,
+            ],
             combine: &self.netCombine[0],
         };
         sigmoid(decoder.logit(&features))
@@ -264,12 +299,20 @@ struct DecoderEdgeRef<'a> {
 
 impl DecoderEdgeRef<'_> {
     fn logit(&self, features: &EdgeFeatures) -> Tensor<4> {
-        let maps = [&features.e1, &features.e2, &features.e3, &features.e4, &features.e5];
+        let maps = [
+            &features.e1,
+            &features.e2,
+            &features.e3,
+            &features.e4,
+            &features.e5,
+        ];
         let sides = self
             .scores
             .iter()
             .zip(maps)
-            .map(|(conv, map)| resize_bilinear(crate::conv::forward(conv, map.clone()), features.input_size))
+            .map(|(conv, map)| {
+                resize_bilinear(crate::conv::forward(conv, map.clone()), features.input_size)
+            })
             .collect();
         crate::conv::forward(self.combine, Tensor::cat(sides, 1))
     }
@@ -327,7 +370,11 @@ mod tests {
         let device = crate::test_device();
         let x = Tensor::<4>::from_floats([[[[0.0, 1.0], [2.0, 3.0]]]], &device);
         let y = resize_bilinear(x, [4, 4]);
-        let row: Vec<f32> = y.slice(s![0, 0, 0, ..]).into_data().try_into_vec::<f32>().expect("f32 data");
+        let row: Vec<f32> = y
+            .slice(s![0, 0, 0, ..])
+            .into_data()
+            .try_into_vec::<f32>()
+            .expect("f32 data");
         let expected = [0.0, 0.25, 0.75, 1.0];
         for (a, b) in row.iter().zip(expected) {
             assert!((a - b).abs() < 1e-6, "{row:?} vs {expected:?}");

@@ -13,13 +13,27 @@ pub enum NetError {
          and at least {min_size} px (with {levels} correlation levels the coarsest level must keep \
          2 rows and 2 columns, otherwise the official code divides by zero and returns NaN)"
     )]
-    InputSize { field: &'static str, height: usize, width: usize, min_size: usize, levels: usize },
+    InputSize {
+        field: &'static str,
+        height: usize,
+        width: usize,
+        min_size: usize,
+        levels: usize,
+    },
     /// An input tensor has the wrong number of channels or a different size than its partner.
     #[error("input `{field}` has shape {shape:?}, expected {expected}")]
-    InputShape { field: &'static str, shape: Vec<usize>, expected: String },
+    InputShape {
+        field: &'static str,
+        shape: Vec<usize>,
+        expected: String,
+    },
     /// A configuration value is out of range.
     #[error("network config: `{field}` = {value} is invalid: {reason}")]
-    Config { field: &'static str, value: String, reason: &'static str },
+    Config {
+        field: &'static str,
+        value: String,
+        reason: &'static str,
+    },
     /// A weight file could not be read or did not fit the model.
     #[error("cannot load weights from {path}: {message}")]
     Load { path: PathBuf, message: String },

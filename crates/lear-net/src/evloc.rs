@@ -100,7 +100,11 @@ impl BackboneEvent {
     pub fn new(config: &NetConfig, device: &Device) -> Result<Self, NetError> {
         config.validate()?;
         let widths = config.encoder_widths;
-        let encoder = |cin, cout, norm| BasicEncoderConfig::new(cin, cout, norm).with_widths(widths).init(device);
+        let encoder = |cin, cout, norm| {
+            BasicEncoderConfig::new(cin, cout, norm)
+                .with_widths(widths)
+                .init(device)
+        };
         Ok(Self {
             fnet_lidar: encoder(1, config.feature_dim, NormFn::Instance),
             fnet_event: encoder(2, config.feature_dim, NormFn::Instance),
@@ -134,12 +138,36 @@ impl BackboneEvent {
     pub fn start(&self, encoded: &Encoded) -> (Recurrence, IterState) {
         let [b, c, h, w] = encoded.cnet_out.dims();
         let hidden = self.config.hidden_dim;
-        let net = tanh(encoded.cnet_out.clone().slice([0..b, 0..hidden, 0..h, 0..w]));
-        let inp = relu(encoded.cnet_out.clone().slice([0..b, hidden..c, 0..h, 0..w]));
-        let pyramid = CorrPyramid::new(encoded.f_d.clone(), encoded.f_ev.clone(), self.config.corr_levels);
+        let net = tanh(
+            encoded
+                .cnet_out
+                .clone()
+                .slice([0..b, 0..hidden, 0..h, 0..w]),
+        );
+        let inp = relu(
+            encoded
+                .cnet_out
+                .clone()
+                .slice([0..b, hidden..c, 0..h, 0..w]),
+        );
+        let pyramid = CorrPyramid::new(
+            encoded.f_d.clone(),
+            encoded.f_ev.clone(),
+            self.config.corr_levels,
+        );
         let coords0 = coords_grid(b, h, w, &encoded.f_d.device());
-        let state = IterState { coords1: coords0.clone(), net };
-        (Recurrence { pyramid, inp, coords0 }, state)
+        let state = IterState {
+            coords1: coords0.clone(),
+            net,
+        };
+        (
+            Recurrence {
+                pyramid,
+                inp,
+                coords0,
+            },
+            state,
+        )
     }
 
     /// One iteration (§2.2 step 2): detach coords1, look up the correlation, update, add Δ,
@@ -149,7 +177,13 @@ impl BackboneEvent {
         let up_mask = self.update_block.up_mask(net.clone());
         let flow8 = coords1.clone() - rec.coords0.clone();
         let flow_up = convex_upsample(flow8.clone(), up_mask.clone());
-        IterOutput { corr, up_mask, state: IterState { coords1, net }, flow8, flow_up }
+        IterOutput {
+            corr,
+            up_mask,
+            state: IterState { coords1, net },
+            flow8,
+            flow_up,
+        }
     }
 
     /// [`Self::step`] without the mask head and the upsampling: (the correlation, the new hidden
@@ -158,7 +192,9 @@ impl BackboneEvent {
         let coords1 = state.coords1.detach();
         let corr = rec.pyramid.lookup(coords1.clone(), self.config.corr_radius);
         let flow = coords1.clone() - rec.coords0.clone();
-        let (net, delta_flow) = self.update_block.forward_flow(state.net, rec.inp.clone(), corr.clone(), flow);
+        let (net, delta_flow) =
+            self.update_block
+                .forward_flow(state.net, rec.inp.clone(), corr.clone(), flow);
         (corr, net, coords1 + delta_flow)
     }
 
@@ -167,9 +203,19 @@ impl BackboneEvent {
     ///
     /// `depth` [B, 1, H, W] in [0, ≈1] (Z / max depth, 0 = no return), `event` [B, 2, H, W] in
     /// [0, 1]; H, W multiples of 8 and ≥ [`NetConfig::min_input_size`] (else an error).
-    pub fn forward(&self, depth: Tensor<4>, event: Tensor<4>, iters: usize, keep_all: bool) -> Result<FlowOutput, NetError> {
+    pub fn forward(
+        &self,
+        depth: Tensor<4>,
+        event: Tensor<4>,
+        iters: usize,
+        keep_all: bool,
+    ) -> Result<FlowOutput, NetError> {
         if iters == 0 {
-            return Err(NetError::Config { field: "iters", value: "0".into(), reason: "at least one iteration is needed" });
+            return Err(NetError::Config {
+                field: "iters",
+                value: "0".into(),
+                reason: "at least one iteration is needed",
+            });
         }
         let encoded = self.encode(depth, event)?;
         let (rec, mut state) = self.start(&encoded);
@@ -190,7 +236,11 @@ impl BackboneEvent {
             last = Some((out.flow_up, out.flow8));
         }
         let (flow_up, flow8) = last.expect("iters ≥ 1 was checked");
-        Ok(FlowOutput { flow_up, flow8, flow_up_all })
+        Ok(FlowOutput {
+            flow_up,
+            flow8,
+            flow_up_all,
+        })
     }
 }
 
@@ -218,7 +268,13 @@ mod tests {
         assert!(err.contains("24×40"), "{err}");
         let d = Tensor::<4>::zeros([1, 1, 32, 40], &device);
         let e = Tensor::<4>::zeros([1, 1, 32, 40], &device);
-        assert!(model.forward(d, e, 1, false).unwrap_err().to_string().contains("event"));
+        assert!(
+            model
+                .forward(d, e, 1, false)
+                .unwrap_err()
+                .to_string()
+                .contains("event")
+        );
     }
 
     #[test]

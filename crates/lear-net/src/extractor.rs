@@ -32,10 +32,14 @@ impl NormFn {
     pub fn init(self, channels: usize, device: &Device) -> Normalization {
         let config = match self {
             NormFn::Instance => NormalizationConfig::Instance(
-                InstanceNormConfig::new(channels).with_affine(false).with_epsilon(1e-5),
+                InstanceNormConfig::new(channels)
+                    .with_affine(false)
+                    .with_epsilon(1e-5),
             ),
             NormFn::Batch => NormalizationConfig::Batch(
-                BatchNormConfig::new(channels).with_epsilon(1e-5).with_momentum(0.1),
+                BatchNormConfig::new(channels)
+                    .with_epsilon(1e-5)
+                    .with_momentum(0.1),
             ),
             NormFn::None => NormalizationConfig::Identity,
         };
@@ -134,14 +138,34 @@ impl BasicEncoderConfig {
     pub fn init(&self, device: &Device) -> BasicEncoder {
         let [w1, w2, w3] = self.widths;
         let norm = self.norm_fn;
-        let block = |cin, cout, stride| ResidualBlockConfig::new(cin, cout, norm).with_stride(stride).init(device);
+        let block = |cin, cout, stride| {
+            ResidualBlockConfig::new(cin, cout, norm)
+                .with_stride(stride)
+                .init(device)
+        };
         BasicEncoder {
-            conv1: conv2d(self.in_channels, w1, [7, 7], 2, [3, 3], ConvInit::KaimingFanOut, device),
+            conv1: conv2d(
+                self.in_channels,
+                w1,
+                [7, 7],
+                2,
+                [3, 3],
+                ConvInit::KaimingFanOut,
+                device,
+            ),
             norm1: norm.init(w1, device),
             layer1: vec![block(w1, w1, 1), block(w1, w1, 1)],
             layer2: vec![block(w1, w2, 2), block(w2, w2, 1)],
             layer3: vec![block(w2, w3, 2), block(w3, w3, 1)],
-            conv2: conv2d(w3, self.out_channels, [1, 1], 1, [0, 0], ConvInit::KaimingFanOut, device),
+            conv2: conv2d(
+                w3,
+                self.out_channels,
+                [1, 1],
+                1,
+                [0, 0],
+                ConvInit::KaimingFanOut,
+                device,
+            ),
         }
     }
 }
@@ -230,7 +254,11 @@ mod tests {
         // training flag is on; running statistics otherwise. InstanceNorm always per sample.
         let ad = crate::test_device().autodiff();
         let norm = NormFn::Batch.init(2, &ad);
-        let x = Tensor::<4>::random([3, 2, 4, 4], burn::tensor::Distribution::Uniform(5.0, 6.0), &ad);
+        let x = Tensor::<4>::random(
+            [3, 2, 4, 4],
+            burn::tensor::Distribution::Uniform(5.0, 6.0),
+            &ad,
+        );
         let train = norm.forward(x.clone()).mean().into_scalar::<f32>();
         assert!(train.abs() < 1e-3, "training output mean {train}");
         // One training step moved the running mean to 0.1·5.5 and the variance to ≈ 0.9:
@@ -238,7 +266,10 @@ mod tests {
         let eval = norm.valid();
         let plain = Tensor::<4>::from_data(x.clone().into_data(), &crate::test_device());
         let eval_mean = eval.forward(plain).mean().into_scalar::<f32>();
-        assert!((eval_mean - 5.2).abs() < 0.2, "evaluation output mean {eval_mean}");
+        assert!(
+            (eval_mean - 5.2).abs() < 0.2,
+            "evaluation output mean {eval_mean}"
+        );
         let inst = NormFn::Instance.init(2, &crate::test_device());
         let plain = Tensor::<4>::from_data(x.into_data(), &crate::test_device());
         assert!(inst.forward(plain).mean().into_scalar::<f32>().abs() < 1e-4);
@@ -247,7 +278,9 @@ mod tests {
     #[test]
     fn shapes_follow_the_strides() {
         let device = crate::test_device();
-        let enc = BasicEncoderConfig::new(1, 16, NormFn::Batch).with_widths([4, 6, 8]).init(&device);
+        let enc = BasicEncoderConfig::new(1, 16, NormFn::Batch)
+            .with_widths([4, 6, 8])
+            .init(&device);
         let x = Tensor::<4>::ones([2, 1, 32, 48], &device);
         let s = enc.stem(x.clone());
         assert_eq!(s.dims(), [2, 4, 16, 24]);

@@ -41,17 +41,29 @@ impl SendPtr {
 /// `conv` applied to `x` ([B, C, H, W]) through the Flex fast path, or `Err(x)` (untouched) when
 /// the path does not apply and the caller must use burn's own convolution.
 pub(crate) fn try_conv2d(conv: &Conv2d, x: Tensor<4>) -> Result<Tensor<4>, Tensor<4>> {
-    try_conv2d_with(conv, conv.weight.val(), conv.bias.as_ref().map(|b| b.val()), x)
+    try_conv2d_with(
+        conv,
+        conv.weight.val(),
+        conv.bias.as_ref().map(|b| b.val()),
+        x,
+    )
 }
 
 /// [`try_conv2d`] with `conv`'s geometry (kernel, stride, padding) but the given `weight`
 /// [C_out, C_in, kh, kw] and `bias` [C_out].
-pub(crate) fn try_conv2d_with(conv: &Conv2d, weight: Tensor<4>, bias: Option<Tensor<1>>, x: Tensor<4>) -> Result<Tensor<4>, Tensor<4>> {
+pub(crate) fn try_conv2d_with(
+    conv: &Conv2d,
+    weight: Tensor<4>,
+    bias: Option<Tensor<1>>,
+    x: Tensor<4>,
+) -> Result<Tensor<4>, Tensor<4>> {
     if conv.groups != 1 || conv.dilation != [1, 1] || x.dtype() != DType::F32 {
         return Err(x);
     }
     let out_channels = weight.dims()[0];
-    let Ok(weight) = weight.try_into_primitive::<Flex>() else { return Err(x) };
+    let Ok(weight) = weight.try_into_primitive::<Flex>() else {
+        return Err(x);
+    };
     let bias = match bias {
         Some(bias) => match bias.try_into_primitive::<Flex>() {
             Ok(bias) => Some(bias),
@@ -89,8 +101,15 @@ pub(crate) fn try_conv2d_with(conv: &Conv2d, weight: Tensor<4>, bias: Option<Ten
     let weight = contiguous_f32(&weight);
     let bias = bias.as_ref().map(contiguous_f32);
     let out = geometry.run(&input, &weight, bias.as_deref());
-    let shape = [batch, geometry.out_channels, geometry.out_height, geometry.out_width];
-    Ok(Tensor::from_primitive::<Flex>(FlexTensor::from_data(TensorData::new(out, shape))))
+    let shape = [
+        batch,
+        geometry.out_channels,
+        geometry.out_height,
+        geometry.out_width,
+    ];
+    Ok(Tensor::from_primitive::<Flex>(FlexTensor::from_data(
+        TensorData::new(out, shape),
+    )))
 }
 
 /// The tensor's elements in row-major order (copied only when the layout is not plain).
@@ -132,7 +151,11 @@ impl ConvGeometry {
     /// A 1×1 convolution whose output pixels are exactly the input pixels (stride 1, no padding
     /// on any side).
     fn is_pointwise(&self) -> bool {
-        self.kernel == [1, 1] && self.out_height == self.height && self.out_width == self.width && self.pad_top == 0 && self.pad_left == 0
+        self.kernel == [1, 1]
+            && self.out_height == self.height
+            && self.out_width == self.width
+            && self.pad_top == 0
+            && self.pad_left == 0
     }
 
     /// The convolution of `input` ([B, C, H, W]) with `weight` ([C_out, C, kh, kw]) plus `bias`,
@@ -141,11 +164,15 @@ impl ConvGeometry {
         let out_pixels = self.out_height * self.out_width;
         let in_pixels = self.height * self.width;
         let mut out = vec![0f32; self.batch * self.out_channels * out_pixels];
-        let rows_per_tile = (TILE_ELEMENTS / (self.taps() * self.out_width).max(1)).clamp(1, self.out_height);
+        let rows_per_tile =
+            (TILE_ELEMENTS / (self.taps() * self.out_width).max(1)).clamp(1, self.out_height);
         for (b, out_image) in out.chunks_mut(self.out_channels * out_pixels).enumerate() {
             let image = &input[b * self.channels * in_pixels..(b + 1) * self.channels * in_pixels];
             if let Some(bias) = bias {
-                out_image.par_chunks_mut(out_pixels).zip(bias).for_each(|(plane, &v)| plane.fill(v));
+                out_image
+                    .par_chunks_mut(out_pixels)
+                    .zip(bias)
+                    .for_each(|(plane, &v)| plane.fill(v));
             }
             if self.is_pointwise() {
                 self.gemm_pointwise(weight, image, out_image);
@@ -163,7 +190,17 @@ impl ConvGeometry {
                 self.im2col(image, y0, y1, &mut cols);
                 // SAFETY: tile t writes only columns y0·W_out..y1·W_out of each output row, a
                 // range no other tile touches; `out_image` outlives the parallel loop.
-                unsafe { self.gemm_raw(weight, &cols, tile_pixels, out_ptr.get().add(y0 * self.out_width), out_pixels, tile_pixels, gemm::Parallelism::None) };
+                unsafe {
+                    self.gemm_raw(
+                        weight,
+                        &cols,
+                        tile_pixels,
+                        out_ptr.get().add(y0 * self.out_width),
+                        out_pixels,
+                        tile_pixels,
+                        gemm::Parallelism::None,
+                    )
+                };
             });
         }
         out
@@ -174,11 +211,23 @@ impl ConvGeometry {
     /// spreads over the rayon pool inside the gemm.
     fn gemm_pointwise(&self, weight: &[f32], image: &[f32], out_image: &mut [f32]) {
         let pixels = self.out_height * self.out_width;
-        assert!(weight.len() >= self.out_channels * self.taps() && image.len() >= self.taps() * pixels);
+        assert!(
+            weight.len() >= self.out_channels * self.taps() && image.len() >= self.taps() * pixels
+        );
         assert!(out_image.len() >= self.out_channels * pixels);
         // SAFETY: the asserts bound every address of the three row-major matrices; `out_image`
         // is borrowed mutably and aliases neither input.
-        unsafe { self.gemm_raw(weight, image, pixels, out_image.as_mut_ptr(), pixels, pixels, gemm::Parallelism::Rayon(0)) }
+        unsafe {
+            self.gemm_raw(
+                weight,
+                image,
+                pixels,
+                out_image.as_mut_ptr(),
+                pixels,
+                pixels,
+                gemm::Parallelism::Rayon(0),
+            )
+        }
     }
 
     /// `dst += weight · rhs`: weight [C_out, taps] row-major, rhs (r, j) = `rhs[r·rhs_row + j]`,
@@ -188,7 +237,16 @@ impl ConvGeometry {
     /// `weight` must hold C_out·taps elements, `rhs` (taps − 1)·rhs_row + n, every addressed dst
     /// element must be in bounds, and no other thread may access those dst elements meanwhile.
     #[allow(clippy::too_many_arguments)]
-    unsafe fn gemm_raw(&self, weight: &[f32], rhs: &[f32], rhs_row: usize, dst: *mut f32, dst_row: usize, n: usize, parallelism: gemm::Parallelism) {
+    unsafe fn gemm_raw(
+        &self,
+        weight: &[f32],
+        rhs: &[f32],
+        rhs_row: usize,
+        dst: *mut f32,
+        dst_row: usize,
+        n: usize,
+        parallelism: gemm::Parallelism,
+    ) {
         let k = self.taps();
         debug_assert!(weight.len() >= self.out_channels * k && rhs.len() >= (k - 1) * rhs_row + n);
         // SAFETY: forwarded from the caller.
@@ -225,44 +283,53 @@ impl ConvGeometry {
         let [sy, sx] = self.stride;
         let (w_in, w_out) = (self.width, self.out_width);
         let tile_pixels = (y1 - y0) * w_out;
-        cols.chunks_mut(tile_pixels).enumerate().for_each(|(tap, row)| {
-            let c = tap / (kh * kw);
-            let ky = (tap / kw) % kh;
-            let kx = tap % kw;
-            let plane = &image[c * self.height * w_in..(c + 1) * self.height * w_in];
-            // Output columns whose input column x·s + kx − pad lies inside [0, W).
-            let first = (self.pad_left.saturating_sub(kx)).div_ceil(sx).min(w_out);
-            let last = if w_in + self.pad_left > kx { ((w_in - 1 + self.pad_left - kx) / sx + 1).min(w_out) } else { 0 };
-            let last = last.max(first);
-            for (y, dst) in (y0..y1).zip(row.chunks_exact_mut(w_out)) {
-                let iy = (y * sy + ky) as isize - self.pad_top as isize;
-                if iy < 0 || iy >= self.height as isize {
-                    dst.fill(0.0);
-                    continue;
-                }
-                let src = &plane[iy as usize * w_in..(iy as usize + 1) * w_in];
-                dst[..first].fill(0.0);
-                dst[last..].fill(0.0);
-                if last == first {
-                    continue;
-                }
-                let x0 = first * sx + kx - self.pad_left;
-                if sx == 1 {
-                    dst[first..last].copy_from_slice(&src[x0..x0 + (last - first)]);
+        cols.chunks_mut(tile_pixels)
+            .enumerate()
+            .for_each(|(tap, row)| {
+                let c = tap / (kh * kw);
+                let ky = (tap / kw) % kh;
+                let kx = tap % kw;
+                let plane = &image[c * self.height * w_in..(c + 1) * self.height * w_in];
+                // Output columns whose input column x·s + kx − pad lies inside [0, W).
+                let first = (self.pad_left.saturating_sub(kx)).div_ceil(sx).min(w_out);
+                let last = if w_in + self.pad_left > kx {
+                    ((w_in - 1 + self.pad_left - kx) / sx + 1).min(w_out)
                 } else {
-                    for (d, s) in dst[first..last].iter_mut().zip(src[x0..].iter().step_by(sx)) {
-                        *d = *s;
+                    0
+                };
+                let last = last.max(first);
+                for (y, dst) in (y0..y1).zip(row.chunks_exact_mut(w_out)) {
+                    let iy = (y * sy + ky) as isize - self.pad_top as isize;
+                    if iy < 0 || iy >= self.height as isize {
+                        dst.fill(0.0);
+                        continue;
+                    }
+                    let src = &plane[iy as usize * w_in..(iy as usize + 1) * w_in];
+                    dst[..first].fill(0.0);
+                    dst[last..].fill(0.0);
+                    if last == first {
+                        continue;
+                    }
+                    let x0 = first * sx + kx - self.pad_left;
+                    if sx == 1 {
+                        dst[first..last].copy_from_slice(&src[x0..x0 + (last - first)]);
+                    } else {
+                        for (d, s) in dst[first..last]
+                            .iter_mut()
+                            .zip(src[x0..].iter().step_by(sx))
+                        {
+                            *d = *s;
+                        }
                     }
                 }
-            }
-        });
+            });
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::conv::{conv2d, ConvInit};
+    use crate::conv::{ConvInit, conv2d};
     use burn::module::Module;
     use burn::tensor::{Device, Distribution};
 
@@ -301,16 +368,47 @@ mod tests {
         check_against_burn(64, 16, [1, 5], 1, [0, 2], [41, 70]);
     }
 
-    fn check_against_burn(cin: usize, cout: usize, kernel: [usize; 2], stride: usize, padding: [usize; 2], size: [usize; 2]) {
+    fn check_against_burn(
+        cin: usize,
+        cout: usize,
+        kernel: [usize; 2],
+        stride: usize,
+        padding: [usize; 2],
+        size: [usize; 2],
+    ) {
         let device = Device::flex();
-        let conv = conv2d(cin, cout, kernel, stride, padding, ConvInit::PytorchDefault, &device).no_grad();
-        let x = Tensor::<4>::random([2, cin, size[0], size[1]], Distribution::Normal(0.0, 1.0), &device);
-        let expected: Vec<f32> = conv.forward(x.clone()).into_data().try_to_vec::<f32>().unwrap();
+        let conv = conv2d(
+            cin,
+            cout,
+            kernel,
+            stride,
+            padding,
+            ConvInit::PytorchDefault,
+            &device,
+        )
+        .no_grad();
+        let x = Tensor::<4>::random(
+            [2, cin, size[0], size[1]],
+            Distribution::Normal(0.0, 1.0),
+            &device,
+        );
+        let expected: Vec<f32> = conv
+            .forward(x.clone())
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
         let ours = try_conv2d(&conv, x).expect("flex path applies");
         let got: Vec<f32> = ours.into_data().try_to_vec::<f32>().unwrap();
         assert_eq!(got.len(), expected.len(), "{kernel:?} s{stride}");
-        let err = got.iter().zip(&expected).map(|(a, b)| (a - b).abs()).fold(0f32, f32::max);
-        assert!(err < 1e-4, "{cin}→{cout} {kernel:?} stride {stride} pad {padding:?} {size:?}: max error {err}");
+        let err = got
+            .iter()
+            .zip(&expected)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0f32, f32::max);
+        assert!(
+            err < 1e-4,
+            "{cin}→{cout} {kernel:?} stride {stride} pad {padding:?} {size:?}: max error {err}"
+        );
     }
 
     #[test]

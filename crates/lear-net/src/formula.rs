@@ -61,7 +61,10 @@ impl EntryKind {
             "running_var" => Self::RunningVar,
             "num_batches_tracked" => Self::NumBatchesTracked,
             other => {
-                return Err(NetError::Formula { key: key.into(), reason: format!("unknown entry kind `{other}`") });
+                return Err(NetError::Formula {
+                    key: key.into(),
+                    reason: format!("unknown entry kind `{other}`"),
+                });
             }
         })
     }
@@ -113,12 +116,19 @@ pub fn apply_formula<M: Module>(
         let shape = snap.shape.to_vec();
         let key = official_key(&snap.name);
         let values = formula_values(&key, &shape)?;
-        tensors.push(burn::store::bridge::from_data(TensorData::new(values, shape.clone()), snap.name.clone(), None));
+        tensors.push(burn::store::bridge::from_data(
+            TensorData::new(values, shape.clone()),
+            snap.name.clone(),
+            None,
+        ));
         keys.push((key, shape));
     }
     let result = model.apply(tensors, None, Some(Box::new(PyTorchToBurnAdapter)), true);
     if !result.errors.is_empty() || !result.missing.is_empty() || !result.unused.is_empty() {
-        return Err(NetError::Formula { key: "<model>".into(), reason: format!("{result}") });
+        return Err(NetError::Formula {
+            key: "<model>".into(),
+            reason: format!("{result}"),
+        });
     }
     Ok((model, keys))
 }
@@ -136,9 +146,15 @@ mod tests {
         assert_eq!(w[2].to_bits(), 0xbe17_c20a);
         assert_eq!(fnv1a64(b"cnet.norm1.weight"), 0x6f7f_236f_d62f_fb18);
         let g = formula_values("cnet.norm1.weight", &[64]).unwrap();
-        assert_eq!([g[0].to_bits(), g[1].to_bits(), g[2].to_bits()], [0x3f67_79ce, 0x3f8b_e84c, 0x3f68_10ae]);
+        assert_eq!(
+            [g[0].to_bits(), g[1].to_bits(), g[2].to_bits()],
+            [0x3f67_79ce, 0x3f8b_e84c, 0x3f68_10ae]
+        );
         let v = formula_values("cnet.norm1.running_var", &[64]).unwrap();
-        assert_eq!([v[0].to_bits(), v[1].to_bits(), v[2].to_bits()], [0x3f4b_74c4, 0x3fb3_4f58, 0x3fba_5e58]);
+        assert_eq!(
+            [v[0].to_bits(), v[1].to_bits(), v[2].to_bits()],
+            [0x3f4b_74c4, 0x3fb3_4f58, 0x3fba_5e58]
+        );
     }
 
     #[test]

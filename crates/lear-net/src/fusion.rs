@@ -73,7 +73,14 @@ impl EncoderEdgeFusion {
         let flow = BasicEncoderConfig::new(1, config.feature_dim, NormFn::Instance)
             .with_widths(config.encoder_widths)
             .init(device);
-        let BasicEncoder { conv1, norm1, layer1, layer2, layer3, conv2 } = flow;
+        let BasicEncoder {
+            conv1,
+            norm1,
+            layer1,
+            layer2,
+            layer3,
+            conv2,
+        } = flow;
         let [w0, w1, w2] = config.encoder_widths;
         let v = edge_widths;
         let init = ConvInit::KaimingFanOut;
@@ -107,7 +114,10 @@ impl EncoderEdgeFusion {
     pub fn forward(&self, x: Tensor<4>) -> (Tensor<4>, EdgeFeatures) {
         let [_, _, h, w] = x.dims();
         let x_edge = (x.clone() + 1.0) / 2.0 * 255.0;
-        let flow1 = relu(self.norm1.forward(crate::conv::forward(&self.flow_layer1, x)));
+        let flow1 = relu(
+            self.norm1
+                .forward(crate::conv::forward(&self.flow_layer1, x)),
+        );
         let e1 = vgg_stage_forward(&self.edge_layer1, x_edge);
 
         let flow2 = blocks(&self.flow_layer2, flow1);
@@ -124,7 +134,17 @@ impl EncoderEdgeFusion {
 
         let f_d = crate::conv::forward(&self.flow_layer5, flow4);
         let e5 = vgg_stage_forward(&self.edge_layer5, e4.clone());
-        (f_d, EdgeFeatures { input_size: [h, w], e1, e2, e3, e4, e5 })
+        (
+            f_d,
+            EdgeFeatures {
+                input_size: [h, w],
+                e1,
+                e2,
+                e3,
+                e4,
+                e5,
+            },
+        )
     }
 }
 
@@ -133,9 +153,17 @@ fn blocks(layer: &[ResidualBlock], x: Tensor<4>) -> Tensor<4> {
 }
 
 /// One CFF fusion: both branches read concat(flow, edge) through their own 1×1 conv.
-fn fuse(to_flow: &Conv2d, to_edge: &Conv2d, flow: Tensor<4>, edge: Tensor<4>) -> (Tensor<4>, Tensor<4>) {
+fn fuse(
+    to_flow: &Conv2d,
+    to_edge: &Conv2d,
+    flow: Tensor<4>,
+    edge: Tensor<4>,
+) -> (Tensor<4>, Tensor<4>) {
     let both = Tensor::cat(vec![flow, edge], 1);
-    (crate::conv::forward(to_flow, both.clone()), crate::conv::forward(to_edge, both))
+    (
+        crate::conv::forward(to_flow, both.clone()),
+        crate::conv::forward(to_edge, both),
+    )
 }
 
 #[cfg(test)]
@@ -154,10 +182,16 @@ mod tests {
             + enc.flow_layer4.num_params()
             + enc.flow_layer5.num_params();
         assert_eq!(flow, 1_060_576);
-        let edge = [&enc.edge_layer1, &enc.edge_layer2, &enc.edge_layer3, &enc.edge_layer4, &enc.edge_layer5]
-            .iter()
-            .map(|s| s.num_params())
-            .sum::<usize>();
+        let edge = [
+            &enc.edge_layer1,
+            &enc.edge_layer2,
+            &enc.edge_layer3,
+            &enc.edge_layer4,
+            &enc.edge_layer5,
+        ]
+        .iter()
+        .map(|s| s.num_params())
+        .sum::<usize>();
         assert_eq!(edge, 14_713_536);
         let cff = [
             &enc.fusion1_flow,
@@ -197,7 +231,11 @@ mod tests {
         let device = crate::test_device();
         let config = NetConfig::tiny();
         let enc = EncoderEdgeFusion::new(&config, [4, 6, 8, 10, 12], &device);
-        let x = Tensor::<4>::random([1, 1, 32, 32], burn::tensor::Distribution::Uniform(-1.0, 1.0), &device);
+        let x = Tensor::<4>::random(
+            [1, 1, 32, 32],
+            burn::tensor::Distribution::Uniform(-1.0, 1.0),
+            &device,
+        );
         let (_, before) = enc.forward(x.clone());
         let mut changed = enc;
         changed.flow_layer1.weight = changed.flow_layer1.weight.clone().map(|w| w * 2.0);
@@ -205,6 +243,9 @@ mod tests {
         let e1_diff = (before.e1 - after.e1).abs().max().into_scalar::<f32>();
         let e2_diff = (before.e2 - after.e2).abs().max().into_scalar::<f32>();
         assert_eq!(e1_diff, 0.0, "e1 is before the first fusion");
-        assert!(e2_diff > 0.0, "e2 is post-fusion and must see the flow branch");
+        assert!(
+            e2_diff > 0.0,
+            "e2 is post-fusion and must see the flow branch"
+        );
     }
 }

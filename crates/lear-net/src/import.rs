@@ -76,7 +76,11 @@ impl KeyMapping {
     }
 
     fn is_allowed_unused(&self, key: &str) -> bool {
-        self.allowed_unused.iter().any(|p| Regex::new(p).expect("KeyMapping patterns are valid regexes").is_match(key))
+        self.allowed_unused.iter().any(|p| {
+            Regex::new(p)
+                .expect("KeyMapping patterns are valid regexes")
+                .is_match(key)
+        })
     }
 }
 
@@ -99,8 +103,15 @@ pub struct ImportReport {
 ///
 /// Errors name the file: unreadable file, shape mismatch, a model tensor missing from the file,
 /// or a file key that is neither used nor on the mapping's allow-list.
-pub fn import_pytorch<M: Module>(model: M, path: &Path, mapping: &KeyMapping) -> Result<(M, ImportReport), NetError> {
-    let load_err = |message: String| NetError::Load { path: path.to_path_buf(), message };
+pub fn import_pytorch<M: Module>(
+    model: M,
+    path: &Path,
+    mapping: &KeyMapping,
+) -> Result<(M, ImportReport), NetError> {
+    let load_err = |message: String| NetError::Load {
+        path: path.to_path_buf(),
+        message,
+    };
     let mut store = PytorchStore::from_file(path)
         .map_indices_contiguous(false) // our remaps keep the official indices; do not renumber
         .allow_partial(true) // report missing keys ourselves, naming them
@@ -109,26 +120,48 @@ pub fn import_pytorch<M: Module>(model: M, path: &Path, mapping: &KeyMapping) ->
         store = store.with_key_remapping(*from, *to);
     }
     let mut model = model;
-    let result = model.load_from(&mut store).map_err(|e| load_err(e.to_string()))?;
+    let result = model
+        .load_from(&mut store)
+        .map_err(|e| load_err(e.to_string()))?;
     if !result.errors.is_empty() {
         let msgs: Vec<String> = result.errors.iter().map(|e| e.to_string()).collect();
         return Err(load_err(msgs.join("; ")));
     }
     if !result.missing.is_empty() {
         let missing: Vec<&str> = result.missing.iter().map(|(p, _)| p.as_str()).collect();
-        return Err(load_err(format!("{} model tensors are not in the file: {}", missing.len(), missing.join(", "))));
+        return Err(load_err(format!(
+            "{} model tensors are not in the file: {}",
+            missing.len(),
+            missing.join(", ")
+        )));
     }
-    let (ignored, unexpected): (Vec<String>, Vec<String>) =
-        result.unused.iter().cloned().partition(|k| mapping.is_allowed_unused(k));
+    let (ignored, unexpected): (Vec<String>, Vec<String>) = result
+        .unused
+        .iter()
+        .cloned()
+        .partition(|k| mapping.is_allowed_unused(k));
     if !unexpected.is_empty() {
-        return Err(load_err(format!("{} keys of the file match no model tensor: {}", unexpected.len(), unexpected.join(", "))));
+        return Err(load_err(format!(
+            "{} keys of the file match no model tensor: {}",
+            unexpected.len(),
+            unexpected.join(", ")
+        )));
     }
-    Ok((model, ImportReport { applied: result.applied.len(), ignored }))
+    Ok((
+        model,
+        ImportReport {
+            applied: result.applied.len(),
+            ignored,
+        },
+    ))
 }
 
 /// Imports an official EVLoc checkpoint (`Backbone_Event`, saved by main.py through
 /// DataParallel) into a default-config [`BackboneEvent`] on `device`.
-pub fn import_evloc(path: &Path, device: &Device) -> Result<(BackboneEvent, ImportReport), NetError> {
+pub fn import_evloc(
+    path: &Path,
+    device: &Device,
+) -> Result<(BackboneEvent, ImportReport), NetError> {
     let model = BackboneEvent::new(&NetConfig::default(), device)?;
     import_pytorch(model, path, &EVLOC_KEYS)
 }
@@ -140,16 +173,37 @@ mod tests {
     #[test]
     fn mappings_are_inverse_on_the_renamed_keys() {
         let pairs = [
-            ("module.cnet.layer2.0.downsample.0.weight", "cnet.layer2.0.downsample.weight"),
-            ("module.fnet_event.layer3.0.downsample.0.bias", "fnet_event.layer3.0.downsample.bias"),
-            ("module.update_block.mask.0.weight", "update_block.mask.conv1.weight"),
-            ("module.update_block.mask.2.bias", "update_block.mask.conv2.bias"),
-            ("module.cnet.layer2.0.norm3.running_var", "cnet.layer2.0.norm3.running_var"),
-            ("module.update_block.gru.convq2.weight", "update_block.gru.convq2.weight"),
+            (
+                "module.cnet.layer2.0.downsample.0.weight",
+                "cnet.layer2.0.downsample.weight",
+            ),
+            (
+                "module.fnet_event.layer3.0.downsample.0.bias",
+                "fnet_event.layer3.0.downsample.bias",
+            ),
+            (
+                "module.update_block.mask.0.weight",
+                "update_block.mask.conv1.weight",
+            ),
+            (
+                "module.update_block.mask.2.bias",
+                "update_block.mask.conv2.bias",
+            ),
+            (
+                "module.cnet.layer2.0.norm3.running_var",
+                "cnet.layer2.0.norm3.running_var",
+            ),
+            (
+                "module.update_block.gru.convq2.weight",
+                "update_block.gru.convq2.weight",
+            ),
         ];
         for (official, ours) in pairs {
             assert_eq!(EVLOC_KEYS.our_path(official), ours);
-            assert_eq!(format!("module.{}", EVLOC_KEYS.official_key(ours)), official);
+            assert_eq!(
+                format!("module.{}", EVLOC_KEYS.official_key(ours)),
+                official
+            );
         }
         assert!(EVLOC_KEYS.is_allowed_unused("cnet.layer2.0.downsample.1.running_mean"));
         assert!(EVLOC_KEYS.is_allowed_unused("cnet.norm1.num_batches_tracked"));

@@ -59,15 +59,27 @@ impl Default for LearConfig {
 impl LearConfig {
     /// A small LEAR for CPU training and gradient checks (inputs ≥ 32 px, multiples of 8).
     pub fn tiny() -> Self {
-        Self::new().with_net(NetConfig::tiny()).with_edge_widths([4, 6, 8, 10, 12])
+        Self::new()
+            .with_net(NetConfig::tiny())
+            .with_edge_widths([4, 6, 8, 10, 12])
     }
 
     /// Checks every width: the flow network's, all edge widths positive, e4 even.
     pub fn validate(&self) -> Result<(), NetError> {
         self.net.validate()?;
         if let Some(i) = self.edge_widths.iter().position(|&w| w == 0) {
-            let field = ["edge_widths[0]", "edge_widths[1]", "edge_widths[2]", "edge_widths[3]", "edge_widths[4]"][i];
-            return Err(NetError::Config { field, value: "0".into(), reason: "must be positive" });
+            let field = [
+                "edge_widths[0]",
+                "edge_widths[1]",
+                "edge_widths[2]",
+                "edge_widths[3]",
+                "edge_widths[4]",
+            ][i];
+            return Err(NetError::Config {
+                field,
+                value: "0".into(),
+                reason: "must be positive",
+            });
         }
         if self.edge_widths[3] % 2 != 0 {
             return Err(NetError::Config {
@@ -95,8 +107,14 @@ pub struct EdgeUpdateBlock {
 
 impl EdgeUpdateBlock {
     /// h_ED′ = GRU(h_ED, concat(c_ED, warped F_EV)); all [N, ·, H/8, W/8].
-    pub fn forward(&self, hidden: Tensor<4>, context: Tensor<4>, warped_event: Tensor<4>) -> Tensor<4> {
-        self.gru.forward(hidden, Tensor::cat(vec![context, warped_event], 1))
+    pub fn forward(
+        &self,
+        hidden: Tensor<4>,
+        context: Tensor<4>,
+        warped_event: Tensor<4>,
+    ) -> Tensor<4> {
+        self.gru
+            .forward(hidden, Tensor::cat(vec![context, warped_event], 1))
     }
 }
 
@@ -198,13 +216,24 @@ impl BackboneEdgeFF {
     pub fn new(config: &LearConfig, device: &Device) -> Result<Self, NetError> {
         config.validate()?;
         let net = &config.net;
-        let encoder = |cin, cout, norm| BasicEncoderConfig::new(cin, cout, norm).with_widths(net.encoder_widths).init(device);
+        let encoder = |cin, cout, norm| {
+            BasicEncoderConfig::new(cin, cout, norm)
+                .with_widths(net.encoder_widths)
+                .init(device)
+        };
         let e4 = config.edge_widths[3];
         let hidden = config.edge_hidden_dim();
         let (edge_update_block, enhance_corr_layer) = if config.ifr {
             let gru = SepConvGRUConfig::new(hidden, e4 - hidden + net.feature_dim).init(device);
-            let enhance =
-                conv2d(net.corr_channels() + e4, net.corr_channels(), [1, 1], 1, [0, 0], ConvInit::PytorchDefault, device);
+            let enhance = conv2d(
+                net.corr_channels() + e4,
+                net.corr_channels(),
+                [1, 1],
+                1,
+                [0, 0],
+                ConvInit::PytorchDefault,
+                device,
+            );
             (Some(EdgeUpdateBlock { gru }), Some(enhance))
         } else {
             (None, None)
@@ -214,7 +243,9 @@ impl BackboneEdgeFF {
             fnet_event: encoder(2, net.feature_dim, NormFn::Instance),
             cnet: encoder(1, net.hidden_dim + net.context_dim, NormFn::Batch),
             update_block: BasicUpdateBlock::new(net, device),
-            edge_detector: DecoderEdgeConfig::new().with_channels(config.edge_widths).init(device),
+            edge_detector: DecoderEdgeConfig::new()
+                .with_channels(config.edge_widths)
+                .init(device),
             edge_update_block,
             enhance_corr_layer,
             config: config.clone(),
@@ -234,7 +265,12 @@ impl BackboneEdgeFF {
         let depth = depth * 2.0 - 1.0;
         let event = event * 2.0 - 1.0;
         let (f_d, edges) = self.fnet_lidar.forward(depth.clone());
-        Ok(LearEncoded { f_d, f_ev: self.fnet_event.forward(event), cnet_out: self.cnet.forward(depth), edges })
+        Ok(LearEncoded {
+            f_d,
+            f_ev: self.fnet_event.forward(event),
+            cnet_out: self.cnet.forward(depth),
+            edges,
+        })
     }
 
     /// The fixed part of the recurrence and the initial state: coords1 = coords0, net = tanh
@@ -242,9 +278,23 @@ impl BackboneEdgeFF {
     pub fn start(&self, encoded: &LearEncoded) -> (LearRecurrence, LearState) {
         let [b, c, h, w] = encoded.cnet_out.dims();
         let hidden = self.config.net.hidden_dim;
-        let net = tanh(encoded.cnet_out.clone().slice([0..b, 0..hidden, 0..h, 0..w]));
-        let inp = relu(encoded.cnet_out.clone().slice([0..b, hidden..c, 0..h, 0..w]));
-        let pyramid = CorrPyramid::new(encoded.f_d.clone(), encoded.f_ev.clone(), self.config.net.corr_levels);
+        let net = tanh(
+            encoded
+                .cnet_out
+                .clone()
+                .slice([0..b, 0..hidden, 0..h, 0..w]),
+        );
+        let inp = relu(
+            encoded
+                .cnet_out
+                .clone()
+                .slice([0..b, hidden..c, 0..h, 0..w]),
+        );
+        let pyramid = CorrPyramid::new(
+            encoded.f_d.clone(),
+            encoded.f_ev.clone(),
+            self.config.net.corr_levels,
+        );
         let coords0 = coords_grid(b, h, w, &encoded.f_d.device());
         let e4 = encoded.edges.e4.clone();
         let [_, c4, _, _] = e4.dims();
@@ -252,12 +302,25 @@ impl BackboneEdgeFF {
         let edge_hidden = e4.clone().slice([0..b, 0..half, 0..h, 0..w]);
         let edge_context = e4.slice([0..b, half..c4, 0..h, 0..w]);
         let rec = LearRecurrence {
-            flow: Recurrence { pyramid, inp, coords0: coords0.clone() },
+            flow: Recurrence {
+                pyramid,
+                inp,
+                coords0: coords0.clone(),
+            },
             f_ev: encoded.f_ev.clone(),
             edges: encoded.edges.clone(),
             edge_context,
         };
-        (rec, LearState { flow: IterState { coords1: coords0, net }, edge_hidden })
+        (
+            rec,
+            LearState {
+                flow: IterState {
+                    coords1: coords0,
+                    net,
+                },
+                edge_hidden,
+            },
+        )
     }
 
     /// The current e4 = concat(h_ED, c_ED) (hidden first, §2.3.3 step 4).
@@ -269,23 +332,40 @@ impl BackboneEdgeFF {
     /// e4, update, add Δ, upsample; then (IFR) warp F_EV by the new 1/8 flow, refresh h_ED with
     /// the edge GRU and, if `output_edge`, decode the edge list with e4 = [h_ED′, c_ED]
     /// (e5 is not recomputed).
-    pub fn step(&self, rec: &LearRecurrence, state: LearState, output_edge: bool) -> LearIterOutput {
+    pub fn step(
+        &self,
+        rec: &LearRecurrence,
+        state: LearState,
+        output_edge: bool,
+    ) -> LearIterOutput {
         let radius = self.config.net.corr_radius;
         let coords1 = state.flow.coords1.detach();
         let corr = rec.flow.pyramid.lookup(coords1.clone(), radius);
         let corr_enhanced = match &self.enhance_corr_layer {
-            Some(enhance) => crate::conv::forward(enhance, Tensor::cat(vec![corr.clone(), Self::e4(rec, state.edge_hidden.clone())], 1)),
+            Some(enhance) => crate::conv::forward(
+                enhance,
+                Tensor::cat(
+                    vec![corr.clone(), Self::e4(rec, state.edge_hidden.clone())],
+                    1,
+                ),
+            ),
             None => corr.clone(),
         };
         let flow = coords1.clone() - rec.flow.coords0.clone();
-        let update = self.update_block.forward(state.flow.net, rec.flow.inp.clone(), corr_enhanced.clone(), flow);
+        let update = self.update_block.forward(
+            state.flow.net,
+            rec.flow.inp.clone(),
+            corr_enhanced.clone(),
+            flow,
+        );
         let coords1 = coords1 + update.delta_flow;
         let flow8 = coords1.clone() - rec.flow.coords0.clone();
         let flow_up = convex_upsample(flow8.clone(), update.up_mask.clone());
         let (edge_hidden, warped_event, edge_logit) = match &self.edge_update_block {
             Some(block) => {
                 let warped = warp(rec.f_ev.clone(), flow8.clone());
-                let hidden = block.forward(state.edge_hidden, rec.edge_context.clone(), warped.clone());
+                let hidden =
+                    block.forward(state.edge_hidden, rec.edge_context.clone(), warped.clone());
                 let logit = output_edge.then(|| {
                     let mut edges = rec.edges.clone();
                     edges.e4 = Self::e4(rec, hidden.clone());
@@ -299,7 +379,13 @@ impl BackboneEdgeFF {
             corr,
             corr_enhanced,
             up_mask: update.up_mask,
-            state: LearState { flow: IterState { coords1, net: update.net }, edge_hidden },
+            state: LearState {
+                flow: IterState {
+                    coords1,
+                    net: update.net,
+                },
+                edge_hidden,
+            },
             flow8,
             flow_up,
             warped_event,
@@ -316,16 +402,30 @@ impl BackboneEdgeFF {
     ///
     /// `depth` [B, 1, H, W] in [0, ≈1] (Z / max depth), `event` [B, 2, H, W] in [0, 1]; H, W
     /// multiples of 8 and ≥ [`NetConfig::min_input_size`] (else an error).
-    pub fn forward(&self, depth: Tensor<4>, event: Tensor<4>, iters: usize, keep_all: bool) -> Result<LearOutput, NetError> {
+    pub fn forward(
+        &self,
+        depth: Tensor<4>,
+        event: Tensor<4>,
+        iters: usize,
+        keep_all: bool,
+    ) -> Result<LearOutput, NetError> {
         if iters == 0 {
-            return Err(NetError::Config { field: "iters", value: "0".into(), reason: "at least one iteration is needed" });
+            return Err(NetError::Config {
+                field: "iters",
+                value: "0".into(),
+                reason: "at least one iteration is needed",
+            });
         }
         let encoded = self.encode(depth, event)?;
         let (rec, mut state) = self.start(&encoded);
         let mut flow_up_all = Vec::new();
         let mut edge_prob_all = Vec::new();
         let mut last = None;
-        let mut edge_prob = if self.config.ifr { None } else { Some(self.edge_detector.forward(&rec.edges)) };
+        let mut edge_prob = if self.config.ifr {
+            None
+        } else {
+            Some(self.edge_detector.forward(&rec.edges))
+        };
         if let (Some(p), true) = (&edge_prob, keep_all) {
             edge_prob_all.push(p.clone());
         }
@@ -345,8 +445,15 @@ impl BackboneEdgeFF {
             last = Some((out.flow_up, out.flow8));
         }
         let (flow_up, flow8) = last.expect("iters ≥ 1 was checked");
-        let edge_prob = edge_prob.expect("IFR decodes at the last iteration; CFF-only before the loop");
-        Ok(LearOutput { flow_up, flow8, edge_prob, flow_up_all, edge_prob_all })
+        let edge_prob =
+            edge_prob.expect("IFR decodes at the last iteration; CFF-only before the loop");
+        Ok(LearOutput {
+            flow_up,
+            flow8,
+            edge_prob,
+            flow_up_all,
+            edge_prob_all,
+        })
     }
 }
 
@@ -359,7 +466,10 @@ pub const LEAR_ARCH: &str = "lear";
 /// LEAR's own keys (`fnet_lidar.edge_layer*`, `fusion*`, `edge_detector.*`,
 /// `edge_update_block.gru.*`, `enhance_corr_layer`) equal our paths, so the mapping is EVLoc's
 /// ([`EVLOC_KEYS`]: `module.` prefix, `downsample.0`, the mask head, BatchNorm aliases).
-pub fn import_lear(path: &Path, device: &Device) -> Result<(BackboneEdgeFF, ImportReport), NetError> {
+pub fn import_lear(
+    path: &Path,
+    device: &Device,
+) -> Result<(BackboneEdgeFF, ImportReport), NetError> {
     let model = BackboneEdgeFF::new(&LearConfig::default(), device)?;
     import_pytorch(model, path, &EVLOC_KEYS)
 }
@@ -371,12 +481,18 @@ pub fn save_lear(model: &BackboneEdgeFF, path: &Path) -> Result<(), NetError> {
 
 /// Loads a LEAR model written by [`save_lear`] onto `device`.
 pub fn load_lear(path: &Path, device: &Device) -> Result<BackboneEdgeFF, NetError> {
-    let load_err = |message: String| NetError::Load { path: path.to_path_buf(), message };
+    let load_err = |message: String| NetError::Load {
+        path: path.to_path_buf(),
+        message,
+    };
     let (arch, config_json) = read_header(path)?;
     if arch != LEAR_ARCH {
-        return Err(load_err(format!("the file holds a `{arch}` model, not `{LEAR_ARCH}`")));
+        return Err(load_err(format!(
+            "the file holds a `{arch}` model, not `{LEAR_ARCH}`"
+        )));
     }
-    let config = LearConfig::load_binary(config_json.as_bytes()).map_err(|e| load_err(format!("metadata `{CONFIG_KEY}`: {e}")))?;
+    let config = LearConfig::load_binary(config_json.as_bytes())
+        .map_err(|e| load_err(format!("metadata `{CONFIG_KEY}`: {e}")))?;
     let model = BackboneEdgeFF::new(&config, device)?;
     load_into(model, path)
 }
@@ -395,26 +511,51 @@ mod tests {
         let model = BackboneEdgeFF::new(&LearConfig::default(), &device).unwrap();
         let bn_running = 2 * 1_440;
         assert_eq!(model.num_params(), 27_766_239 + bn_running);
-        assert_eq!(model.enhance_corr_layer.as_ref().map(|c| c.num_params()), Some(271_188));
-        assert_eq!(model.edge_update_block.as_ref().map(|b| b.num_params()), Some(5_899_776));
+        assert_eq!(
+            model.enhance_corr_layer.as_ref().map(|c| c.num_params()),
+            Some(271_188)
+        );
+        assert_eq!(
+            model.edge_update_block.as_ref().map(|b| b.num_params()),
+            Some(5_899_776)
+        );
         assert_eq!(model.edge_detector.num_params(), 1_483);
         // CFF only: no enhancement, no edge GRU.
         let cff = BackboneEdgeFF::new(&LearConfig::default().with_ifr(false), &device).unwrap();
-        assert_eq!(cff.num_params(), 27_766_239 + bn_running - 271_188 - 5_899_776);
+        assert_eq!(
+            cff.num_params(),
+            27_766_239 + bn_running - 271_188 - 5_899_776
+        );
     }
 
     #[test]
     fn rejects_bad_configs_and_inputs() {
         let device = crate::test_device();
-        let err = BackboneEdgeFF::new(&LearConfig::tiny().with_edge_widths([4, 6, 8, 9, 12]), &device).unwrap_err();
+        let err = BackboneEdgeFF::new(
+            &LearConfig::tiny().with_edge_widths([4, 6, 8, 9, 12]),
+            &device,
+        )
+        .unwrap_err();
         assert!(err.to_string().contains("edge_widths[3]"), "{err}");
         let model = BackboneEdgeFF::new(&LearConfig::tiny(), &device).unwrap();
         let d = Tensor::<4>::zeros([1, 1, 24, 40], &device);
         let e = Tensor::<4>::zeros([1, 2, 24, 40], &device);
-        assert!(model.forward(d, e, 1, false).unwrap_err().to_string().contains("24×40"));
+        assert!(
+            model
+                .forward(d, e, 1, false)
+                .unwrap_err()
+                .to_string()
+                .contains("24×40")
+        );
         let d = Tensor::<4>::zeros([1, 1, 32, 40], &device);
         let e = Tensor::<4>::zeros([1, 1, 32, 40], &device);
-        assert!(model.forward(d, e, 1, false).unwrap_err().to_string().contains("event"));
+        assert!(
+            model
+                .forward(d, e, 1, false)
+                .unwrap_err()
+                .to_string()
+                .contains("event")
+        );
     }
 
     #[test]
@@ -431,8 +572,20 @@ mod tests {
         // keep_all only changes what is returned, not the last outputs.
         let last = model.forward(d, e, 3, false).unwrap();
         assert!(last.flow_up_all.is_empty() && last.edge_prob_all.is_empty());
-        assert_eq!((last.flow_up - all.flow_up).abs().max().into_scalar::<f32>(), 0.0);
-        assert_eq!((last.edge_prob - all.edge_prob_all[2].clone()).abs().max().into_scalar::<f32>(), 0.0);
+        assert_eq!(
+            (last.flow_up - all.flow_up)
+                .abs()
+                .max()
+                .into_scalar::<f32>(),
+            0.0
+        );
+        assert_eq!(
+            (last.edge_prob - all.edge_prob_all[2].clone())
+                .abs()
+                .max()
+                .into_scalar::<f32>(),
+            0.0
+        );
     }
 
     #[test]
@@ -446,10 +599,22 @@ mod tests {
         let h0 = state.edge_hidden.clone();
         let out = model.step(&rec, state, true);
         assert!(out.warped_event.is_some() && out.edge_logit.is_some());
-        assert!((out.state.edge_hidden - h0).abs().max().into_scalar::<f32>() > 0.0);
+        assert!(
+            (out.state.edge_hidden - h0)
+                .abs()
+                .max()
+                .into_scalar::<f32>()
+                > 0.0
+        );
         let half = model.config.edge_hidden_dim();
         let c_init = encoded.edges.e4.slice([0..1, half..2 * half, 0..4, 0..4]);
-        assert_eq!((rec.edge_context.clone() - c_init).abs().max().into_scalar::<f32>(), 0.0);
+        assert_eq!(
+            (rec.edge_context.clone() - c_init)
+                .abs()
+                .max()
+                .into_scalar::<f32>(),
+            0.0
+        );
     }
 
     #[test]
@@ -477,13 +642,22 @@ mod tests {
         let e = Tensor::<4>::random([1, 2, 32, 32], Distribution::Uniform(0.0, 1.0), &device);
         let a = model.forward(d.clone(), e.clone(), 2, false).unwrap();
         let b = loaded.forward(d, e, 2, false).unwrap();
-        assert_eq!((a.flow_up - b.flow_up).abs().max().into_scalar::<f32>(), 0.0);
-        assert_eq!((a.edge_prob - b.edge_prob).abs().max().into_scalar::<f32>(), 0.0);
+        assert_eq!(
+            (a.flow_up - b.flow_up).abs().max().into_scalar::<f32>(),
+            0.0
+        );
+        assert_eq!(
+            (a.edge_prob - b.edge_prob).abs().max().into_scalar::<f32>(),
+            0.0
+        );
         // An EVLoc file is refused by name.
         let evloc = crate::evloc::BackboneEvent::new(&NetConfig::tiny(), &device).unwrap();
         let other = dir.path().join("evloc.bpk");
         crate::weights::save_evloc(&evloc, &other).unwrap();
         let err = load_lear(&other, &device).unwrap_err().to_string();
-        assert!(err.contains("evloc.bpk") && err.contains("`evloc`"), "{err}");
+        assert!(
+            err.contains("evloc.bpk") && err.contains("`evloc`"),
+            "{err}"
+        );
     }
 }

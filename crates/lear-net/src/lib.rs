@@ -29,9 +29,9 @@ pub mod edge;
 pub mod error;
 pub mod evloc;
 pub mod extractor;
-pub mod formula;
 #[cfg(feature = "flex")]
 mod flex_conv;
+pub mod formula;
 pub mod fusion;
 pub mod import;
 pub mod lear;
@@ -47,19 +47,22 @@ pub use corr::CorrPyramid;
 pub use edge::{DecoderEdge, DecoderEdgeConfig, EdgeDetector, EdgeDetectorConfig, EdgeFeatures};
 pub use error::NetError;
 pub use evloc::{BackboneEvent, Encoded, FlowOutput, IterOutput, IterState, Recurrence};
-pub use fusion::EncoderEdgeFusion;
-pub use lear::{
-    BackboneEdgeFF, EdgeUpdateBlock, LearConfig, LearEncoded, LearIterOutput, LearOutput, LearRecurrence, LearState, import_lear,
-    load_lear, save_lear,
-};
-pub use formula::{apply_formula, formula_values};
-pub use import::{EVLOC_KEYS, ImportReport, KeyMapping, evloc_official_key, import_pytorch};
-pub use weights::{load_evloc, save_evloc};
 pub use extractor::{BasicEncoder, BasicEncoderConfig, NormFn, ResidualBlock, ResidualBlockConfig};
+pub use formula::{apply_formula, formula_values};
+pub use fusion::EncoderEdgeFusion;
+pub use import::{EVLOC_KEYS, ImportReport, KeyMapping, evloc_official_key, import_pytorch};
+pub use lear::{
+    BackboneEdgeFF, EdgeUpdateBlock, LearConfig, LearEncoded, LearIterOutput, LearOutput,
+    LearRecurrence, LearState, import_lear, load_lear, save_lear,
+};
 pub use sampling::{bilinear_sampler, coords_grid};
-pub use update::{BasicMotionEncoder, BasicUpdateBlock, FlowHead, MaskHead, SepConvGRU, SepConvGRUConfig, UpdateOutput};
+pub use update::{
+    BasicMotionEncoder, BasicUpdateBlock, FlowHead, MaskHead, SepConvGRU, SepConvGRUConfig,
+    UpdateOutput,
+};
 pub use upsample::convex_upsample;
 pub use warp::warp;
+pub use weights::{load_evloc, save_evloc};
 
 /// The device the unit tests run on: Flex by default; LibTorch on the CPU when built with
 /// `tch` and `LEAR_TEST_DEVICE=tch` (or when Flex is not built).

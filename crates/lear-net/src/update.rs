@@ -67,10 +67,18 @@ impl SepConvGRU {
     }
 }
 
-fn gru_pass(convz: &Conv2d, convr: &Conv2d, convq: &Conv2d, h: Tensor<4>, x: Tensor<4>) -> Tensor<4> {
+fn gru_pass(
+    convz: &Conv2d,
+    convr: &Conv2d,
+    convq: &Conv2d,
+    h: Tensor<4>,
+    x: Tensor<4>,
+) -> Tensor<4> {
     let hx = Tensor::cat(vec![h.clone(), x.clone()], 1);
     let mut gates = conv::forward_stacked(&[convz, convr], hx).into_iter();
-    let (Some(z), Some(r)) = (gates.next(), gates.next()) else { unreachable!("two convolutions give two outputs") };
+    let (Some(z), Some(r)) = (gates.next(), gates.next()) else {
+        unreachable!("two convolutions give two outputs")
+    };
     let (z, r) = (sigmoid(z), sigmoid(r));
     let q = tanh(conv::forward(convq, Tensor::cat(vec![r * h.clone(), x], 1)));
     // (1 − z)·h + z·q, written as h + z·(q − h): one fewer full-size temporary.
@@ -103,14 +111,28 @@ impl BasicMotionEncoder {
             convc2: conv2d(c1, c2, [3, 3], 1, [1, 1], INIT, device),
             convf1: conv2d(2, f1, [7, 7], 1, [3, 3], INIT, device),
             convf2: conv2d(f1, f2, [3, 3], 1, [1, 1], INIT, device),
-            conv: conv2d(c2 + f2, config.motion_dim - 2, [3, 3], 1, [1, 1], INIT, device),
+            conv: conv2d(
+                c2 + f2,
+                config.motion_dim - 2,
+                [3, 3],
+                1,
+                [1, 1],
+                INIT,
+                device,
+            ),
         }
     }
 
     /// `flow` [N, 2, H, W] (1/8 px), `corr` [N, corr channels, H, W] → [N, motion_dim, H, W].
     pub fn forward(&self, flow: Tensor<4>, corr: Tensor<4>) -> Tensor<4> {
-        let cor = relu(conv::forward(&self.convc2, relu(conv::forward(&self.convc1, corr))));
-        let flo = relu(conv::forward(&self.convf2, relu(conv::forward(&self.convf1, flow.clone()))));
+        let cor = relu(conv::forward(
+            &self.convc2,
+            relu(conv::forward(&self.convc1, corr)),
+        ));
+        let flo = relu(conv::forward(
+            &self.convf2,
+            relu(conv::forward(&self.convf1, flow.clone())),
+        ));
         let out = relu(conv::forward(&self.conv, Tensor::cat(vec![cor, flo], 1)));
         Tensor::cat(vec![out, flow], 1)
     }
@@ -188,22 +210,46 @@ impl BasicUpdateBlock {
             flow_head: FlowHead::new(hidden, config.head_dim, device),
             mask: MaskHead {
                 conv1: conv2d(hidden, config.head_dim, [3, 3], 1, [1, 1], INIT, device),
-                conv2: conv2d(config.head_dim, UP_MASK_CHANNELS, [1, 1], 1, [0, 0], INIT, device),
+                conv2: conv2d(
+                    config.head_dim,
+                    UP_MASK_CHANNELS,
+                    [1, 1],
+                    1,
+                    [0, 0],
+                    INIT,
+                    device,
+                ),
             },
         }
     }
 
     /// `net` [N, hidden], `inp` [N, context], `corr` [N, corr channels], `flow` [N, 2]
     /// (all × H × W at 1/8) → new hidden state, 0.25·mask and Δ.
-    pub fn forward(&self, net: Tensor<4>, inp: Tensor<4>, corr: Tensor<4>, flow: Tensor<4>) -> UpdateOutput {
+    pub fn forward(
+        &self,
+        net: Tensor<4>,
+        inp: Tensor<4>,
+        corr: Tensor<4>,
+        flow: Tensor<4>,
+    ) -> UpdateOutput {
         let (net, delta_flow) = self.forward_flow(net, inp, corr, flow);
         let up_mask = self.up_mask(net.clone());
-        UpdateOutput { net, up_mask, delta_flow }
+        UpdateOutput {
+            net,
+            up_mask,
+            delta_flow,
+        }
     }
 
     /// [`Self::forward`] without the mask head: (new hidden state, Δ). The mask only serves the
     /// convex upsampling, so an iteration whose full-resolution flow nobody reads skips it.
-    pub fn forward_flow(&self, net: Tensor<4>, inp: Tensor<4>, corr: Tensor<4>, flow: Tensor<4>) -> (Tensor<4>, Tensor<4>) {
+    pub fn forward_flow(
+        &self,
+        net: Tensor<4>,
+        inp: Tensor<4>,
+        corr: Tensor<4>,
+        flow: Tensor<4>,
+    ) -> (Tensor<4>, Tensor<4>) {
         let motion = self.encoder.forward(flow, corr);
         let x = Tensor::cat(vec![inp, motion], 1);
         let net = self.gru.forward(net, x);
@@ -229,7 +275,10 @@ mod tests {
         assert_eq!(block.num_params(), 3_120_960);
         assert_eq!(block.gru.num_params(), 1_475_328);
         assert_eq!(block.encoder.convc1.num_params(), 83_200);
-        assert_eq!(SepConvGRUConfig::new(256, 512).init(&device).num_params(), 5_899_776);
+        assert_eq!(
+            SepConvGRUConfig::new(256, 512).init(&device).num_params(),
+            5_899_776
+        );
     }
 
     #[test]
@@ -241,8 +290,16 @@ mod tests {
             conv.weight = conv.weight.clone().map(|w| w.zeros_like());
             conv.bias = conv.bias.clone().map(|b| b.map(|b| b.zeros_like() - 50.0));
         }
-        let h = Tensor::<4>::random([1, 3, 4, 6], burn::tensor::Distribution::Uniform(-1.0, 1.0), &device);
-        let x = Tensor::<4>::random([1, 2, 4, 6], burn::tensor::Distribution::Uniform(-1.0, 1.0), &device);
+        let h = Tensor::<4>::random(
+            [1, 3, 4, 6],
+            burn::tensor::Distribution::Uniform(-1.0, 1.0),
+            &device,
+        );
+        let x = Tensor::<4>::random(
+            [1, 2, 4, 6],
+            burn::tensor::Distribution::Uniform(-1.0, 1.0),
+            &device,
+        );
         let out = gru.forward(h.clone(), x);
         assert!((out - h).abs().max().into_scalar::<f32>() < 1e-6);
     }
@@ -253,7 +310,12 @@ mod tests {
         let c = NetConfig::tiny();
         let block = BasicUpdateBlock::new(&c, &device);
         let z = |ch| Tensor::<4>::zeros([2, ch, 4, 5], &device);
-        let out = block.forward(z(c.hidden_dim), z(c.context_dim), z(c.corr_channels()), z(2));
+        let out = block.forward(
+            z(c.hidden_dim),
+            z(c.context_dim),
+            z(c.corr_channels()),
+            z(2),
+        );
         assert_eq!(out.net.dims(), [2, c.hidden_dim, 4, 5]);
         assert_eq!(out.up_mask.dims(), [2, 576, 4, 5]);
         assert_eq!(out.delta_flow.dims(), [2, 2, 4, 5]);

@@ -1,8 +1,8 @@
 //! Convex ×8 upsampling of the 1/8 flow with the learned mask (lear-reference.md §2.6).
 
+use burn::tensor::Tensor;
 use burn::tensor::activation::softmax;
 use burn::tensor::ops::PadMode;
-use burn::tensor::Tensor;
 
 /// Full-resolution flow from the 1/8 flow and the update block's mask.
 ///

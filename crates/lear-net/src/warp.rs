@@ -28,13 +28,26 @@ mod tests {
     #[test]
     fn shifts_and_masks_out_of_range_samples() {
         let device = crate::test_device();
-        let x = Tensor::<1>::from_floats([1.0, 2.0, 3.0, 4.0, 5.0, 6.0], &device).reshape([1, 1, 2, 3]);
+        let x =
+            Tensor::<1>::from_floats([1.0, 2.0, 3.0, 4.0, 5.0, 6.0], &device).reshape([1, 1, 2, 3]);
         // Flow +1 px in x: each pixel reads its right neighbour, the last column falls outside.
-        let flow = Tensor::cat(vec![Tensor::<4>::ones([1, 1, 2, 3], &device), Tensor::zeros([1, 1, 2, 3], &device)], 1);
+        let flow = Tensor::cat(
+            vec![
+                Tensor::<4>::ones([1, 1, 2, 3], &device),
+                Tensor::zeros([1, 1, 2, 3], &device),
+            ],
+            1,
+        );
         let out: Vec<f32> = warp(x.clone(), flow).into_data().try_into_vec_as().unwrap();
         assert_eq!(out, vec![2.0, 3.0, 0.0, 5.0, 6.0, 0.0]);
         // A half-pixel shift past the border is masked even though bilinear gives a value.
-        let flow = Tensor::cat(vec![Tensor::<4>::ones([1, 1, 2, 3], &device) * 0.5, Tensor::zeros([1, 1, 2, 3], &device)], 1);
+        let flow = Tensor::cat(
+            vec![
+                Tensor::<4>::ones([1, 1, 2, 3], &device) * 0.5,
+                Tensor::zeros([1, 1, 2, 3], &device),
+            ],
+            1,
+        );
         let out: Vec<f32> = warp(x, flow).into_data().try_into_vec_as().unwrap();
         assert_eq!(out, vec![1.5, 2.5, 0.0, 4.5, 5.5, 0.0]);
     }

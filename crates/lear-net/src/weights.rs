@@ -21,9 +21,20 @@ pub const CONFIG_KEY: &str = "lear.config";
 
 /// Writes `model` to `path` in burnpack format, tagged with `arch` and `config` (JSON).
 /// The file is written next to `path` first and renamed, so a crash never leaves half a file.
-pub fn save_model<M: Module>(model: &M, arch: &str, config_json: &str, path: &Path) -> Result<(), NetError> {
-    let save_err = |message: String| NetError::Save { path: path.to_path_buf(), message };
-    let mut tmp_name = path.file_name().ok_or_else(|| save_err("not a file path".into()))?.to_os_string();
+pub fn save_model<M: Module>(
+    model: &M,
+    arch: &str,
+    config_json: &str,
+    path: &Path,
+) -> Result<(), NetError> {
+    let save_err = |message: String| NetError::Save {
+        path: path.to_path_buf(),
+        message,
+    };
+    let mut tmp_name = path
+        .file_name()
+        .ok_or_else(|| save_err("not a file path".into()))?
+        .to_os_string();
     tmp_name.push(".tmp");
     let tmp = path.with_file_name(tmp_name);
     let mut store = BurnpackStore::from_file(&tmp)
@@ -31,26 +42,44 @@ pub fn save_model<M: Module>(model: &M, arch: &str, config_json: &str, path: &Pa
         .overwrite(true)
         .metadata(ARCH_KEY, arch)
         .metadata(CONFIG_KEY, config_json);
-    model.save_into(&mut store).map_err(|e| save_err(e.to_string()))?;
+    model
+        .save_into(&mut store)
+        .map_err(|e| save_err(e.to_string()))?;
     std::fs::rename(&tmp, path).map_err(|e| save_err(e.to_string()))
 }
 
 /// Reads the architecture name and configuration JSON of a model file written by [`save_model`].
 pub fn read_header(path: &Path) -> Result<(String, String), NetError> {
-    let load_err = |message: String| NetError::Load { path: path.to_path_buf(), message };
+    let load_err = |message: String| NetError::Load {
+        path: path.to_path_buf(),
+        message,
+    };
     let reader = Reader::from_file(path).map_err(|e| load_err(e.to_string()))?;
     let meta = reader.metadata();
-    let get = |key: &str| meta.get(key).cloned().ok_or_else(|| load_err(format!("metadata `{key}` is missing (not a lear model file)")));
+    let get = |key: &str| {
+        meta.get(key).cloned().ok_or_else(|| {
+            load_err(format!(
+                "metadata `{key}` is missing (not a lear model file)"
+            ))
+        })
+    };
     Ok((get(ARCH_KEY)?, get(CONFIG_KEY)?))
 }
 
 /// Loads the tensors of `path` into `model`; every model tensor must be in the file and every
 /// file tensor in the model.
 pub fn load_into<M: Module>(model: M, path: &Path) -> Result<M, NetError> {
-    let load_err = |message: String| NetError::Load { path: path.to_path_buf(), message };
-    let mut store = BurnpackStore::from_file(path).auto_extension(false).allow_partial(true);
+    let load_err = |message: String| NetError::Load {
+        path: path.to_path_buf(),
+        message,
+    };
+    let mut store = BurnpackStore::from_file(path)
+        .auto_extension(false)
+        .allow_partial(true);
     let mut model = model;
-    let result = model.load_from(&mut store).map_err(|e| load_err(e.to_string()))?;
+    let result = model
+        .load_from(&mut store)
+        .map_err(|e| load_err(e.to_string()))?;
     if !result.errors.is_empty() || !result.missing.is_empty() || !result.unused.is_empty() {
         return Err(load_err(format!("{result}")));
     }
@@ -64,12 +93,18 @@ pub fn save_evloc(model: &BackboneEvent, path: &Path) -> Result<(), NetError> {
 
 /// Loads an EVLoc model written by [`save_evloc`] onto `device`.
 pub fn load_evloc(path: &Path, device: &Device) -> Result<BackboneEvent, NetError> {
-    let load_err = |message: String| NetError::Load { path: path.to_path_buf(), message };
+    let load_err = |message: String| NetError::Load {
+        path: path.to_path_buf(),
+        message,
+    };
     let (arch, config_json) = read_header(path)?;
     if arch != "evloc" {
-        return Err(load_err(format!("the file holds a `{arch}` model, not `evloc`")));
+        return Err(load_err(format!(
+            "the file holds a `{arch}` model, not `evloc`"
+        )));
     }
-    let config = NetConfig::load_binary(config_json.as_bytes()).map_err(|e| load_err(format!("metadata `{CONFIG_KEY}`: {e}")))?;
+    let config = NetConfig::load_binary(config_json.as_bytes())
+        .map_err(|e| load_err(format!("metadata `{CONFIG_KEY}`: {e}")))?;
     let model = BackboneEvent::new(&config, device)?;
     load_into(model, path)
 }
@@ -90,7 +125,10 @@ mod tests {
         assert_eq!(loaded.config, NetConfig::tiny());
         let d = Tensor::<4>::random([1, 1, 32, 32], Distribution::Uniform(0.0, 1.0), &device);
         let e = Tensor::<4>::random([1, 2, 32, 32], Distribution::Uniform(0.0, 1.0), &device);
-        let a = model.forward(d.clone(), e.clone(), 2, false).unwrap().flow_up;
+        let a = model
+            .forward(d.clone(), e.clone(), 2, false)
+            .unwrap()
+            .flow_up;
         let b = loaded.forward(d, e, 2, false).unwrap().flow_up;
         assert_eq!((a - b).abs().max().into_scalar::<f32>(), 0.0);
     }

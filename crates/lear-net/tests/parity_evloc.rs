@@ -6,8 +6,14 @@
 mod common;
 
 use burn::tensor::{Device, Tensor};
-use common::{Fixture, check_formula_sums, check_teacher_forced, fixture_iter_state, fixture_path, tensors_by_official_key};
-use lear_net::{BackboneEvent, EVLOC_KEYS, IterOutput, NetConfig, apply_formula, evloc_official_key, import_pytorch};
+use common::{
+    Fixture, check_formula_sums, check_teacher_forced, fixture_iter_state, fixture_path,
+    tensors_by_official_key,
+};
+use lear_net::{
+    BackboneEvent, EVLOC_KEYS, IterOutput, NetConfig, apply_formula, evloc_official_key,
+    import_pytorch,
+};
 
 /// README "Recommended tolerances", evloc: (tensor, atol free, atol forced).
 const TOLERANCES: &[(&str, f32, f32)] = &[
@@ -43,7 +49,9 @@ fn atol(fx: &Fixture, tensor: &str, forced: bool) -> f32 {
 
 fn formula_model(device: &Device) -> BackboneEvent {
     let model = BackboneEvent::new(&NetConfig::default(), device).expect("default config");
-    apply_formula(model, &evloc_official_key).expect("formula weights").0
+    apply_formula(model, &evloc_official_key)
+        .expect("formula weights")
+        .0
 }
 
 #[test]
@@ -57,7 +65,8 @@ fn importing_the_formula_checkpoint_gives_the_formula_weights() {
     let device = common::device();
     let path = fixture_path("evloc_formula.pth");
     let fresh = BackboneEvent::new(&NetConfig::default(), &device).unwrap();
-    let (imported, report) = import_pytorch(fresh, &path, &EVLOC_KEYS).unwrap_or_else(|e| panic!("{e}"));
+    let (imported, report) =
+        import_pytorch(fresh, &path, &EVLOC_KEYS).unwrap_or_else(|e| panic!("{e}"));
     // Of the 211 entries, the 2 × 5 `downsample.1` aliases and the 15 other BatchNorm
     // `num_batches_tracked` counters stay unused.
     assert_eq!(report.ignored.len(), 10 + 15, "{:?}", report.ignored);
@@ -66,9 +75,14 @@ fn importing_the_formula_checkpoint_gives_the_formula_weights() {
     let b = tensors_by_official_key(&formula_model(&device), &evloc_official_key);
     assert_eq!(a.len(), b.len());
     for (key, (shape, values)) in &b {
-        let (s, v) = a.get(key).unwrap_or_else(|| panic!("imported model lacks `{key}`"));
+        let (s, v) = a
+            .get(key)
+            .unwrap_or_else(|| panic!("imported model lacks `{key}`"));
         assert_eq!(s, shape, "`{key}` shape");
-        assert!(v == values, "`{key}`: imported values differ from the formula");
+        assert!(
+            v == values,
+            "`{key}`: imported values differ from the formula"
+        );
     }
 }
 
@@ -79,7 +93,9 @@ fn import_rejects_a_file_that_is_not_a_checkpoint() {
     let path = dir.path().join("bogus.pth");
     std::fs::write(&path, b"no zip here").unwrap();
     let model = BackboneEvent::new(&NetConfig::default(), &device).unwrap();
-    let err = import_pytorch(model, &path, &EVLOC_KEYS).unwrap_err().to_string();
+    let err = import_pytorch(model, &path, &EVLOC_KEYS)
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("bogus.pth"), "{err}");
 }
 
@@ -101,7 +117,11 @@ fn iteration_tensors(k: usize, iters: usize, out: &IterOutput) -> Vec<(String, T
 fn evloc_matches_the_official_intermediates() {
     let device = common::device();
     let fx = Fixture::load("evloc.safetensors");
-    let (h, w, iters) = (fx.meta_usize("H"), fx.meta_usize("W"), fx.meta_usize("iters"));
+    let (h, w, iters) = (
+        fx.meta_usize("H"),
+        fx.meta_usize("W"),
+        fx.meta_usize("iters"),
+    );
     let model = formula_model(&device);
     let depth: Tensor<4> = fx.tensor("input_depth", &device);
     let event: Tensor<4> = fx.tensor("input_event", &device);
@@ -111,7 +131,11 @@ fn evloc_matches_the_official_intermediates() {
     let encoded = model.encode(depth.clone(), event.clone()).unwrap();
     fx.check("f_d", encoded.f_d.clone(), atol(&fx, "f_d", false));
     fx.check("f_ev", encoded.f_ev.clone(), atol(&fx, "f_ev", false));
-    fx.check("cnet_out", encoded.cnet_out.clone(), atol(&fx, "cnet_out", false));
+    fx.check(
+        "cnet_out",
+        encoded.cnet_out.clone(),
+        atol(&fx, "cnet_out", false),
+    );
     let (rec, initial) = model.start(&encoded);
 
     // Free-running: all iterations on our own state.
@@ -120,8 +144,16 @@ fn evloc_matches_the_official_intermediates() {
     for k in 1..=iters {
         let out = model.step(&rec, state);
         if k == 1 {
-            fx.check("corr_iter1", out.corr.clone(), atol(&fx, "corr_iter1", false));
-            fx.check("up_mask_iter1", out.up_mask.clone(), atol(&fx, "up_mask_iter1", false));
+            fx.check(
+                "corr_iter1",
+                out.corr.clone(),
+                atol(&fx, "corr_iter1", false),
+            );
+            fx.check(
+                "up_mask_iter1",
+                out.up_mask.clone(),
+                atol(&fx, "up_mask_iter1", false),
+            );
         }
         for (name, t) in iteration_tensors(k, iters, &out) {
             fx.check(&name, t, atol(&fx, &name, false));
@@ -143,7 +175,11 @@ fn evloc_matches_the_official_intermediates() {
     fx.set_stage("forward");
     let out = model.forward(depth, event, iters, true).unwrap();
     assert_eq!(out.flow_up_all.len(), iters);
-    fx.check(&format!("flow_up_iter{iters}"), out.flow_up, atol(&fx, &format!("flow_up_iter{iters}"), false));
+    fx.check(
+        &format!("flow_up_iter{iters}"),
+        out.flow_up,
+        atol(&fx, &format!("flow_up_iter{iters}"), false),
+    );
     fx.check("flow8_final", out.flow8, atol(&fx, "flow8_final", false));
     fx.assert_all_within_tolerance();
 }
@@ -166,5 +202,9 @@ fn a_tensor_out_of_tolerance_fails_the_test() {
 fn an_unreported_failure_fails_the_test_on_drop() {
     let device = common::device();
     let fx = Fixture::load("evloc.safetensors");
-    fx.check("input_event", fx.tensor::<4>("input_event", &device) * 2.0, 1e-4);
+    fx.check(
+        "input_event",
+        fx.tensor::<4>("input_event", &device) * 2.0,
+        1e-4,
+    );
 }

@@ -12,8 +12,13 @@
 mod common;
 
 use burn::tensor::{Device, Tensor};
-use common::{Fixture, check_formula_sums, check_teacher_forced, fixture_iter_state, tensors_by_official_key};
-use lear_net::{BackboneEdgeFF, LearConfig, LearIterOutput, LearState, apply_formula, evloc_official_key, import_lear};
+use common::{
+    Fixture, check_formula_sums, check_teacher_forced, fixture_iter_state, tensors_by_official_key,
+};
+use lear_net::{
+    BackboneEdgeFF, LearConfig, LearIterOutput, LearState, apply_formula, evloc_official_key,
+    import_lear,
+};
 
 /// README "Recommended tolerances", lear: (tensor, atol free, atol forced); `None` = no free
 /// tolerance (encoders have no forced one; "chaotic" free rows are not checked free).
@@ -51,19 +56,26 @@ const TOLERANCES: &[(&str, Option<f32>, Option<f32>)] = &[
 ];
 
 fn row(tensor: &str) -> Option<(Option<f32>, Option<f32>)> {
-    TOLERANCES.iter().find(|(n, _, _)| *n == tensor).map(|&(_, free, forced)| (free, forced))
+    TOLERANCES
+        .iter()
+        .find(|(n, _, _)| *n == tensor)
+        .map(|&(_, free, forced)| (free, forced))
 }
 
 /// Teacher-forced (and first-iteration) tolerance: the README's, or for tensors it has no row for
 /// (another fixture with more iterations) its rule of thumb for forced LEAR iterations,
 /// 1e-2 · max|x|.
 fn atol_forced(fx: &Fixture, tensor: &str) -> f32 {
-    row(tensor).and_then(|(_, forced)| forced).unwrap_or_else(|| 1e-2 * fx.max_abs(tensor))
+    row(tensor)
+        .and_then(|(_, forced)| forced)
+        .unwrap_or_else(|| 1e-2 * fx.max_abs(tensor))
 }
 
 /// Encoder tolerance: the README's, or its rule of thumb 1e-3 · max|x|.
 fn atol_encoder(fx: &Fixture, tensor: &str) -> f32 {
-    row(tensor).and_then(|(free, _)| free).unwrap_or_else(|| 1e-3 * fx.max_abs(tensor))
+    row(tensor)
+        .and_then(|(free, _)| free)
+        .unwrap_or_else(|| 1e-3 * fx.max_abs(tensor))
 }
 
 /// Free-running tolerance where the README gives one that is not "chaotic".
@@ -75,7 +87,9 @@ fn formula_model(device: &Device) -> BackboneEdgeFF {
     let model = BackboneEdgeFF::new(&LearConfig::default(), device).expect("default config");
     // LEAR's own keys (edge_layer*, fusion*, edge_detector.*, edge_update_block.*,
     // enhance_corr_layer) equal our paths; the shared RAFT parts remap as in EVLoc.
-    apply_formula(model, &evloc_official_key).expect("formula weights").0
+    apply_formula(model, &evloc_official_key)
+        .expect("formula weights")
+        .0
 }
 
 #[test]
@@ -93,9 +107,15 @@ fn iteration_tensors(k: usize, out: &LearIterOutput) -> Vec<(String, Tensor<4>)>
         (format!("flow8_iter{k}"), out.flow8.clone()),
         (format!("hidden_iter{k}"), out.state.flow.net.clone()),
         (format!("flow_up_iter{k}"), out.flow_up.clone()),
-        (format!("edge_hidden_iter{k}"), out.state.edge_hidden.clone()),
+        (
+            format!("edge_hidden_iter{k}"),
+            out.state.edge_hidden.clone(),
+        ),
         (format!("edge_logit_iter{k}"), logit.clone()),
-        (format!("edge_prob_iter{k}"), burn::tensor::activation::sigmoid(logit)),
+        (
+            format!("edge_prob_iter{k}"),
+            burn::tensor::activation::sigmoid(logit),
+        ),
     ]
 }
 
@@ -103,7 +123,11 @@ fn iteration_tensors(k: usize, out: &LearIterOutput) -> Vec<(String, Tensor<4>)>
 fn lear_matches_the_official_intermediates() {
     let device = common::device();
     let fx = Fixture::load("lear.safetensors");
-    let (h, w, iters) = (fx.meta_usize("H"), fx.meta_usize("W"), fx.meta_usize("iters"));
+    let (h, w, iters) = (
+        fx.meta_usize("H"),
+        fx.meta_usize("W"),
+        fx.meta_usize("iters"),
+    );
     let model = formula_model(&device);
     let depth: Tensor<4> = fx.tensor("input_depth", &device);
     let event: Tensor<4> = fx.tensor("input_event", &device);
@@ -122,11 +146,22 @@ fn lear_matches_the_official_intermediates() {
     }
     // The initial edge list's shapes [x_edge, e1..e5], stored as a 6×4 float tensor.
     let e = &encoded.edges;
-    let shapes: Vec<f32> = [[1, 1, h, w], e.e1.dims(), e.e2.dims(), e.e3.dims(), e.e4.dims(), e.e5.dims()]
-        .iter()
-        .flat_map(|s| s.iter().map(|&d| d as f32))
-        .collect();
-    assert_eq!(shapes.as_slice(), fx.raw("edge_list_shapes").1, "edge list shapes");
+    let shapes: Vec<f32> = [
+        [1, 1, h, w],
+        e.e1.dims(),
+        e.e2.dims(),
+        e.e3.dims(),
+        e.e4.dims(),
+        e.e5.dims(),
+    ]
+    .iter()
+    .flat_map(|s| s.iter().map(|&d| d as f32))
+    .collect();
+    assert_eq!(
+        shapes.as_slice(),
+        fx.raw("edge_list_shapes").1,
+        "edge list shapes"
+    );
 
     let (rec, initial) = model.start(&encoded);
 
@@ -136,10 +171,22 @@ fn lear_matches_the_official_intermediates() {
     for k in 1..=iters {
         let out = model.step(&rec, state, true);
         if k == 1 {
-            fx.check("corr_iter1", out.corr.clone(), atol_forced(&fx, "corr_iter1"));
-            fx.check("corr_enhanced_iter1", out.corr_enhanced.clone(), atol_encoder(&fx, "corr_enhanced_iter1"));
+            fx.check(
+                "corr_iter1",
+                out.corr.clone(),
+                atol_forced(&fx, "corr_iter1"),
+            );
+            fx.check(
+                "corr_enhanced_iter1",
+                out.corr_enhanced.clone(),
+                atol_encoder(&fx, "corr_enhanced_iter1"),
+            );
             let warped = out.warped_event.clone().expect("IFR warps");
-            fx.check("warped_event_iter1", warped, atol_encoder(&fx, "warped_event_iter1"));
+            fx.check(
+                "warped_event_iter1",
+                warped,
+                atol_encoder(&fx, "warped_event_iter1"),
+            );
         }
         for (name, t) in iteration_tensors(k, &out) {
             if k == 1 {
@@ -161,7 +208,10 @@ fn lear_matches_the_official_intermediates() {
     check_teacher_forced(
         &fx,
         iters,
-        |k| LearState { flow: fixture_iter_state(&fx, k, &device), edge_hidden: fx.tensor(&format!("edge_hidden_iter{k}"), &device) },
+        |k| LearState {
+            flow: fixture_iter_state(&fx, k, &device),
+            edge_hidden: fx.tensor(&format!("edge_hidden_iter{k}"), &device),
+        },
         |state| model.step(&rec, state, true),
         |k, out| {
             let mut named = iteration_tensors(k, out);
@@ -177,9 +227,20 @@ fn lear_matches_the_official_intermediates() {
     // test_mode triple (all flows, the last flow, all edge maps).
     fx.set_stage("forward");
     let out = model.forward(depth, event, iters, true).unwrap();
-    assert_eq!((out.flow_up_all.len(), out.edge_prob_all.len()), (iters, iters));
-    fx.check("flow_up_iter1", out.flow_up_all[0].clone(), atol_forced(&fx, "flow_up_iter1"));
-    fx.check("edge_prob_iter1", out.edge_prob_all[0].clone(), atol_forced(&fx, "edge_prob_iter1"));
+    assert_eq!(
+        (out.flow_up_all.len(), out.edge_prob_all.len()),
+        (iters, iters)
+    );
+    fx.check(
+        "flow_up_iter1",
+        out.flow_up_all[0].clone(),
+        atol_forced(&fx, "flow_up_iter1"),
+    );
+    fx.check(
+        "edge_prob_iter1",
+        out.edge_prob_all[0].clone(),
+        atol_forced(&fx, "edge_prob_iter1"),
+    );
     let last = format!("flow_up_iter{iters}");
     if let Some(atol) = atol_free(&last) {
         fx.check(&last, out.flow_up, atol);
@@ -208,8 +269,13 @@ fn importing_a_lear_formula_checkpoint_gives_the_formula_weights() {
     let b = tensors_by_official_key(&formula_model(&device), &evloc_official_key);
     assert_eq!(a.len(), b.len());
     for (key, (shape, values)) in &b {
-        let (s, v) = a.get(key).unwrap_or_else(|| panic!("imported model lacks `{key}`"));
+        let (s, v) = a
+            .get(key)
+            .unwrap_or_else(|| panic!("imported model lacks `{key}`"));
         assert_eq!(s, shape, "`{key}` shape");
-        assert!(v == values, "`{key}`: imported values differ from the formula");
+        assert!(
+            v == values,
+            "`{key}`: imported values differ from the formula"
+        );
     }
 }

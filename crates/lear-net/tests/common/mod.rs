@@ -29,13 +29,22 @@ pub fn device() -> Device {
 }
 
 /// The name of [`device`]'s backend, for messages.
-pub const BACKEND: &str = if cfg!(feature = "tch") { "tch (LibTorch CPU)" } else { "flex" };
+pub const BACKEND: &str = if cfg!(feature = "tch") {
+    "tch (LibTorch CPU)"
+} else {
+    "flex"
+};
 
 /// The fixture folder: `$LEAR_PARITY_FIXTURE`, else `shared/fixtures/parity` beside the repository.
 pub fn fixture_dir() -> PathBuf {
     std::env::var_os("LEAR_PARITY_FIXTURE")
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/fixtures/parity")))
+        .unwrap_or_else(|| {
+            PathBuf::from(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../../../shared/fixtures/parity"
+            ))
+        })
 }
 
 /// A file of the fixture folder; panics with a hint when it is missing (never skips).
@@ -71,23 +80,44 @@ impl Fixture {
     /// Reads `name` from the fixture folder.
     pub fn load(name: &str) -> Self {
         let path = fixture_path(name);
-        let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
-        let st = safetensors::SafeTensors::deserialize(&bytes).unwrap_or_else(|e| panic!("parsing {}: {e}", path.display()));
-        let (_, meta) = safetensors::SafeTensors::read_metadata(&bytes).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let bytes =
+            std::fs::read(&path).unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
+        let st = safetensors::SafeTensors::deserialize(&bytes)
+            .unwrap_or_else(|e| panic!("parsing {}: {e}", path.display()));
+        let (_, meta) = safetensors::SafeTensors::read_metadata(&bytes)
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let metadata = meta.metadata().clone().unwrap_or_default();
         let mut tensors = HashMap::new();
         for (tname, view) in st.tensors() {
-            assert_eq!(view.dtype(), safetensors::Dtype::F32, "{name}: tensor {tname} is not float32");
-            let values = view.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+            assert_eq!(
+                view.dtype(),
+                safetensors::Dtype::F32,
+                "{name}: tensor {tname} is not float32"
+            );
+            let values = view
+                .data()
+                .chunks_exact(4)
+                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                .collect();
             tensors.insert(tname, (view.shape().to_vec(), values));
         }
-        Self { name: name.to_string(), tensors, metadata, stage: RefCell::new(""), failures: RefCell::new(Vec::new()) }
+        Self {
+            name: name.to_string(),
+            tensors,
+            metadata,
+            stage: RefCell::new(""),
+            failures: RefCell::new(Vec::new()),
+        }
     }
 
     /// A metadata value parsed as an integer (e.g. `H`, `W`, `iters`).
     pub fn meta_usize(&self, key: &str) -> usize {
-        let v = self.metadata.get(key).unwrap_or_else(|| panic!("{}: metadata `{key}` missing", self.name));
-        v.parse().unwrap_or_else(|e| panic!("{}: metadata `{key}` = {v:?}: {e}", self.name))
+        let v = self
+            .metadata
+            .get(key)
+            .unwrap_or_else(|| panic!("{}: metadata `{key}` missing", self.name));
+        v.parse()
+            .unwrap_or_else(|e| panic!("{}: metadata `{key}` = {v:?}: {e}", self.name))
     }
 
     /// Whether the fixture holds `tensor`.
@@ -97,14 +127,23 @@ impl Fixture {
 
     /// The raw values and shape of `tensor`.
     pub fn raw(&self, tensor: &str) -> (&[usize], &[f32]) {
-        let (shape, values) = self.tensors.get(tensor).unwrap_or_else(|| panic!("{}: tensor `{tensor}` missing", self.name));
+        let (shape, values) = self
+            .tensors
+            .get(tensor)
+            .unwrap_or_else(|| panic!("{}: tensor `{tensor}` missing", self.name));
         (shape, values)
     }
 
     /// `tensor` as a burn tensor on `device`.
     pub fn tensor<const D: usize>(&self, tensor: &str, device: &Device) -> Tensor<D> {
         let (shape, values) = self.raw(tensor);
-        assert_eq!(shape.len(), D, "{}: tensor `{tensor}` has rank {}", self.name, shape.len());
+        assert_eq!(
+            shape.len(),
+            D,
+            "{}: tensor `{tensor}` has rank {}",
+            self.name,
+            shape.len()
+        );
         Tensor::from_data(TensorData::new(values.to_vec(), shape.to_vec()), device)
     }
 
@@ -119,7 +158,12 @@ impl Fixture {
     #[track_caller]
     pub fn check<const D: usize>(&self, tensor: &str, actual: Tensor<D>, atol: f32) -> f32 {
         let (shape, expected) = self.raw(tensor);
-        assert_eq!(actual.dims().as_slice(), shape, "{}: `{tensor}` shape", self.name);
+        assert_eq!(
+            actual.dims().as_slice(),
+            shape,
+            "{}: `{tensor}` shape",
+            self.name
+        );
         let actual: Vec<f32> = actual.into_data().try_into_vec_as().expect("float tensor");
         let mut worst = (0usize, 0f32);
         for (i, (a, b)) in actual.iter().zip(expected).enumerate() {
@@ -178,7 +222,10 @@ impl Drop for Fixture {
 /// The fixture's flow state after iteration `k`: `coords1_iter{k}` and `hidden_iter{k}`, the
 /// teacher-forcing input of iteration k + 1 (README "Recommended tolerances").
 pub fn fixture_iter_state(fx: &Fixture, k: usize, device: &Device) -> IterState {
-    IterState { coords1: fx.tensor(&format!("coords1_iter{k}"), device), net: fx.tensor(&format!("hidden_iter{k}"), device) }
+    IterState {
+        coords1: fx.tensor(&format!("coords1_iter{k}"), device),
+        net: fx.tensor(&format!("hidden_iter{k}"), device),
+    }
 }
 
 /// The README's teacher-forced check: for every iteration K = 2..=`iters`, run iteration K with
@@ -220,26 +267,53 @@ pub struct KeyLine {
 /// Reads a `state_dict_keys_*.txt` file of the fixture folder.
 pub fn read_key_list(name: &str) -> Vec<KeyLine> {
     let path = fixture_path(name);
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
+    let text = std::fs::read_to_string(&path)
+        .unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
     text.lines()
         .enumerate()
         .filter(|(_, l)| !l.starts_with('#') && !l.trim().is_empty())
         .map(|(n, line)| {
             let cols: Vec<&str> = line.split('\t').collect();
-            assert!(cols.len() >= 6, "{}:{}: expected ≥ 6 tab-separated columns", path.display(), n + 1);
-            let shape = cols[1].trim_matches(|c| c == '[' || c == ']').split(',').filter(|s| !s.trim().is_empty())
-                .map(|s| s.trim().parse().unwrap_or_else(|e| panic!("{}:{}: shape: {e}", path.display(), n + 1)))
+            assert!(
+                cols.len() >= 6,
+                "{}:{}: expected ≥ 6 tab-separated columns",
+                path.display(),
+                n + 1
+            );
+            let shape = cols[1]
+                .trim_matches(|c| c == '[' || c == ']')
+                .split(',')
+                .filter(|s| !s.trim().is_empty())
+                .map(|s| {
+                    s.trim()
+                        .parse()
+                        .unwrap_or_else(|e| panic!("{}:{}: shape: {e}", path.display(), n + 1))
+                })
                 .collect();
-            let sum = cols[5].parse().unwrap_or_else(|e| panic!("{}:{}: sum: {e}", path.display(), n + 1));
-            let alias_of = cols.get(6).and_then(|c| c.strip_prefix("alias_of=")).map(str::to_string);
-            KeyLine { key: cols[0].to_string(), shape, kind: cols[3].to_string(), sum, alias_of }
+            let sum = cols[5]
+                .parse()
+                .unwrap_or_else(|e| panic!("{}:{}: sum: {e}", path.display(), n + 1));
+            let alias_of = cols
+                .get(6)
+                .and_then(|c| c.strip_prefix("alias_of="))
+                .map(str::to_string);
+            KeyLine {
+                key: cols[0].to_string(),
+                shape,
+                kind: cols[3].to_string(),
+                sum,
+                alias_of,
+            }
         })
         .collect()
 }
 
 /// Every float tensor of `model` by official key (`official_key` maps our PyTorch-named path),
 /// as (shape, values).
-pub fn tensors_by_official_key<M: Module>(model: &M, official_key: &dyn Fn(&str) -> String) -> HashMap<String, (Vec<usize>, Vec<f32>)> {
+pub fn tensors_by_official_key<M: Module>(
+    model: &M,
+    official_key: &dyn Fn(&str) -> String,
+) -> HashMap<String, (Vec<usize>, Vec<f32>)> {
     model
         .collect(None, Some(Box::new(BurnToPyTorchAdapter)), true)
         .into_iter()
@@ -247,7 +321,10 @@ pub fn tensors_by_official_key<M: Module>(model: &M, official_key: &dyn Fn(&str)
             let key = official_key(&snap.name);
             let shape = snap.shape.to_vec();
             let data = burn::store::bridge::into_data(snap).expect("tensor data");
-            (key, (shape, data.try_into_vec_as::<f32>().expect("float tensor")))
+            (
+                key,
+                (shape, data.try_into_vec_as::<f32>().expect("float tensor")),
+            )
         })
         .collect()
 }
@@ -255,7 +332,11 @@ pub fn tensors_by_official_key<M: Module>(model: &M, official_key: &dyn Fn(&str)
 /// Checks the formula weights of `model` against a key list: every non-alias key except
 /// `num_batches_tracked` is in the model with its shape, nothing else is, and each float64 sum
 /// agrees to a relative 1e-9 (README: summation order differs).
-pub fn check_formula_sums<M: Module>(model: &M, official_key: &dyn Fn(&str) -> String, key_list: &str) {
+pub fn check_formula_sums<M: Module>(
+    model: &M,
+    official_key: &dyn Fn(&str) -> String,
+    key_list: &str,
+) {
     let ours = tensors_by_official_key(model, official_key);
     let lines = read_key_list(key_list);
     let mut expected_keys = 0;
@@ -264,11 +345,24 @@ pub fn check_formula_sums<M: Module>(model: &M, official_key: &dyn Fn(&str) -> S
             continue;
         }
         expected_keys += 1;
-        let (shape, values) = ours.get(&line.key).unwrap_or_else(|| panic!("{key_list}: key `{}` has no model tensor", line.key));
+        let (shape, values) = ours
+            .get(&line.key)
+            .unwrap_or_else(|| panic!("{key_list}: key `{}` has no model tensor", line.key));
         assert_eq!(shape, &line.shape, "{key_list}: `{}` shape", line.key);
         let sum: f64 = values.iter().map(|&v| f64::from(v)).sum();
-        assert!((sum - line.sum).abs() <= 1e-9 * line.sum.abs() + 1e-12, "{key_list}: `{}` sum {sum:.12e} vs {:.12e}", line.key, line.sum);
+        assert!(
+            (sum - line.sum).abs() <= 1e-9 * line.sum.abs() + 1e-12,
+            "{key_list}: `{}` sum {sum:.12e} vs {:.12e}",
+            line.key,
+            line.sum
+        );
     }
-    assert_eq!(ours.len(), expected_keys, "{key_list}: the model has tensors the key list does not: {:?}",
-        ours.keys().filter(|k| !lines.iter().any(|l| &l.key == *k)).collect::<Vec<_>>());
+    assert_eq!(
+        ours.len(),
+        expected_keys,
+        "{key_list}: the model has tensors the key list does not: {:?}",
+        ours.keys()
+            .filter(|k| !lines.iter().any(|l| &l.key == *k))
+            .collect::<Vec<_>>()
+    );
 }
