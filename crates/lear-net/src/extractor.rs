@@ -10,6 +10,8 @@ use burn::nn::conv::Conv2d;
 use burn::nn::norm::{Normalization, NormalizationConfig};
 use burn::nn::{BatchNormConfig, InstanceNormConfig};
 use burn::tensor::activation::relu;
+
+use crate::norm_act::norm_relu;
 use burn::tensor::{Device, Tensor};
 
 use crate::conv::{self, ConvInit, conv2d};
@@ -107,8 +109,8 @@ pub struct ResidualBlock {
 impl ResidualBlock {
     /// `x`: [N, in_planes, H, W] → [N, planes, ⌈H/stride⌉, ⌈W/stride⌉].
     pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
-        let y = relu(self.norm1.forward(conv::forward(&self.conv1, x.clone())));
-        let y = relu(self.norm2.forward(conv::forward(&self.conv2, y)));
+        let y = norm_relu(&self.norm1, conv::forward(&self.conv1, x.clone()));
+        let y = norm_relu(&self.norm2, conv::forward(&self.conv2, y));
         let shortcut = match (&self.downsample, &self.norm3) {
             (Some(down), Some(norm)) => norm.forward(conv::forward(down, x)),
             (Some(down), None) => conv::forward(down, x),
@@ -193,7 +195,7 @@ pub struct BasicEncoder {
 impl BasicEncoder {
     /// Stem: `x` [N, in, H, W] → ReLU(norm1(conv1(x))) [N, w0, H/2, W/2].
     pub fn stem(&self, x: Tensor<4>) -> Tensor<4> {
-        relu(self.norm1.forward(conv::forward(&self.conv1, x)))
+        norm_relu(&self.norm1, conv::forward(&self.conv1, x))
     }
 
     /// layer1: [N, w0, H/2, W/2] → [N, w0, H/2, W/2].

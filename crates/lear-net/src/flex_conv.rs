@@ -113,7 +113,7 @@ pub(crate) fn try_conv2d_with(
 }
 
 /// The tensor's elements in row-major order (copied only when the layout is not plain).
-fn contiguous_f32(tensor: &FlexTensor) -> std::borrow::Cow<'_, [f32]> {
+pub(crate) fn contiguous_f32(tensor: &FlexTensor) -> std::borrow::Cow<'_, [f32]> {
     match tensor.layout().contiguous_offsets() {
         Some((start, end)) => std::borrow::Cow::Borrowed(&tensor.storage::<f32>()[start..end]),
         None => {
@@ -122,6 +122,30 @@ fn contiguous_f32(tensor: &FlexTensor) -> std::borrow::Cow<'_, [f32]> {
             std::borrow::Cow::Owned(plain.storage::<f32>()[start..end].to_vec())
         }
     }
+}
+
+/// A new buffer of `len` elements written plane by plane in parallel: `write(p, out_plane)`
+/// must initialise every element of plane `p` (`len` must be a multiple of `plane`). One write
+/// pass and no zero-fill first: at these activation sizes the zero-fill of a fresh buffer is a
+/// pass of its own.
+pub(crate) fn fill_planes(
+    len: usize,
+    plane: usize,
+    write: impl Fn(usize, &mut [std::mem::MaybeUninit<f32>]) + Sync,
+) -> Vec<f32> {
+    assert!(
+        plane > 0 && len.is_multiple_of(plane),
+        "fill_planes: {len} elements are not whole planes of {plane}"
+    );
+    let mut out = Vec::with_capacity(len);
+    out.spare_capacity_mut()[..len]
+        .par_chunks_mut(plane)
+        .enumerate()
+        .for_each(|(p, dst)| write(p, dst));
+    // SAFETY: the chunks cover the first `len` elements and `write` initialises every element of
+    // its chunk (its contract: every caller writes one value per element).
+    unsafe { out.set_len(len) };
+    out
 }
 
 /// Sizes of one convolution (pixels; padding as applied before the first row / column).
@@ -163,17 +187,19 @@ impl ConvGeometry {
     fn run(&self, input: &[f32], weight: &[f32], bias: Option<&[f32]>) -> Vec<f32> {
         let out_pixels = self.out_height * self.out_width;
         let in_pixels = self.height * self.width;
-        let mut out = vec![0f32; self.batch * self.out_channels * out_pixels];
+        let out_len = self.batch * self.out_channels * out_pixels;
+        // The output starts as the bias (the gemm accumulates onto it), written in one pass.
+        let mut out = match bias {
+            Some(bias) => fill_planes(out_len, out_pixels, |p, plane| {
+                let v = bias[p % self.out_channels];
+                plane.iter_mut().for_each(|d| _ = d.write(v));
+            }),
+            None => vec![0f32; out_len],
+        };
         let rows_per_tile =
             (TILE_ELEMENTS / (self.taps() * self.out_width).max(1)).clamp(1, self.out_height);
         for (b, out_image) in out.chunks_mut(self.out_channels * out_pixels).enumerate() {
             let image = &input[b * self.channels * in_pixels..(b + 1) * self.channels * in_pixels];
-            if let Some(bias) = bias {
-                out_image
-                    .par_chunks_mut(out_pixels)
-                    .zip(bias)
-                    .for_each(|(plane, &v)| plane.fill(v));
-            }
             if self.is_pointwise() {
                 self.gemm_pointwise(weight, image, out_image);
                 continue;
@@ -182,26 +208,33 @@ impl ConvGeometry {
             // gemm, so a tile's columns are still in cache when the gemm reads them.
             let out_ptr = SendPtr(out_image.as_mut_ptr());
             let tiles = self.out_height.div_ceil(rows_per_tile);
-            (0..tiles).into_par_iter().for_each(|t| {
-                let y0 = t * rows_per_tile;
-                let y1 = (y0 + rows_per_tile).min(self.out_height);
-                let tile_pixels = (y1 - y0) * self.out_width;
-                let mut cols = vec![0f32; self.taps() * tile_pixels];
-                self.im2col(image, y0, y1, &mut cols);
-                // SAFETY: tile t writes only columns y0·W_out..y1·W_out of each output row, a
-                // range no other tile touches; `out_image` outlives the parallel loop.
-                unsafe {
-                    self.gemm_raw(
-                        weight,
-                        &cols,
-                        tile_pixels,
-                        out_ptr.get().add(y0 * self.out_width),
-                        out_pixels,
-                        tile_pixels,
-                        gemm::Parallelism::None,
-                    )
-                };
-            });
+            // One im2col buffer per rayon job, reused across its tiles: the im2col writes every
+            // element (zeros included), so the buffer is never cleared (zero-filling a fresh
+            // buffer per tile was 7 % of EVLoc's forward).
+            let tile_len = self.taps() * rows_per_tile * self.out_width;
+            (0..tiles)
+                .into_par_iter()
+                .for_each_init(Vec::new, |cols: &mut Vec<f32>, t| {
+                    let y0 = t * rows_per_tile;
+                    let y1 = (y0 + rows_per_tile).min(self.out_height);
+                    let tile_pixels = (y1 - y0) * self.out_width;
+                    cols.resize(tile_len, 0.0);
+                    let cols = &mut cols[..self.taps() * tile_pixels];
+                    self.im2col(image, y0, y1, cols);
+                    // SAFETY: tile t writes only columns y0·W_out..y1·W_out of each output row, a
+                    // range no other tile touches; `out_image` outlives the parallel loop.
+                    unsafe {
+                        self.gemm_raw(
+                            weight,
+                            cols,
+                            tile_pixels,
+                            out_ptr.get().add(y0 * self.out_width),
+                            out_pixels,
+                            tile_pixels,
+                            gemm::Parallelism::None,
+                        )
+                    };
+                });
         }
         out
     }

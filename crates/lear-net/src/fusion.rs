@@ -10,7 +10,6 @@
 use burn::module::Module;
 use burn::nn::conv::Conv2d;
 use burn::nn::norm::Normalization;
-use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor};
 
 use crate::config::NetConfig;
@@ -114,10 +113,8 @@ impl EncoderEdgeFusion {
     pub fn forward(&self, x: Tensor<4>) -> (Tensor<4>, EdgeFeatures) {
         let [_, _, h, w] = x.dims();
         let x_edge = (x.clone() + 1.0) / 2.0 * 255.0;
-        let flow1 = relu(
-            self.norm1
-                .forward(crate::conv::forward(&self.flow_layer1, x)),
-        );
+        let flow1 =
+            crate::norm_act::norm_relu(&self.norm1, crate::conv::forward(&self.flow_layer1, x));
         let e1 = vgg_stage_forward(&self.edge_layer1, x_edge);
 
         let flow2 = blocks(&self.flow_layer2, flow1);

@@ -4,6 +4,7 @@
 //! Module map (one idea per module; each cites the lear-reference.md section it implements):
 //! - [`config`]: [`NetConfig`], every width and count (defaults = the paper's), input checks (§2.9).
 //! - [`conv`]: Conv2d constructors with PyTorch's initialisation (§2.1).
+//! - [`norm_act`]: ReLU(norm(x)) in one pass on Flex, LibTorch's fused norms on tch (§2.1).
 //! - [`extractor`]: [`ResidualBlock`], [`BasicEncoder`] with instance / batch / no norm (§2.1).
 //! - [`corr`]: all-pairs correlation, pyramid and the fast windowed lookup (§2.5).
 //! - [`update`]: motion encoder, [`SepConvGRU`], flow head, mask head, [`BasicUpdateBlock`] (§2.4).
@@ -35,6 +36,7 @@ pub mod formula;
 pub mod fusion;
 pub mod import;
 pub mod lear;
+pub mod norm_act;
 pub mod sampling;
 pub mod update;
 pub mod upsample;

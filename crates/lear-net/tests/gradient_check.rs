@@ -93,13 +93,14 @@ fn backward_matches_finite_differences() {
             .grad(&grads)
             .unwrap_or_else(|| panic!("{name}: no gradient"));
         let analytic: Vec<f32> = analytic.into_data().try_into_vec_as().expect("float");
-        let (index, analytic) = analytic
-            .iter()
-            .copied()
-            .enumerate()
-            .fold((0, 0.0f32), |best, (i, g)| {
-                if g.abs() > best.1.abs() { (i, g) } else { best }
-            });
+        let (index, analytic) =
+            analytic
+                .iter()
+                .copied()
+                .enumerate()
+                .fold((0, 0.0f32), |best, (i, g)| {
+                    if g.abs() > best.1.abs() { (i, g) } else { best }
+                });
         let plus = loss(&nudge(&model, select, index, eps), &device).into_scalar::<f32>();
         let minus = loss(&nudge(&model, select, index, -eps), &device).into_scalar::<f32>();
         let numeric = (plus - minus) / (2.0 * eps);
