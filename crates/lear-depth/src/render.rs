@@ -7,15 +7,7 @@ use rayon::prelude::*;
 
 use crate::occlusion::{OcclusionParams, OcclusionScratch, occlusion_filter_into};
 use crate::projection::{MAX_POINTS, PixelDepth, Projector};
-use crate::zbuffer::{ZBuffer, ZBufferScratch, render_zbuffer_into};
-
-/// The projected-list entry of a point that is not visible: depth 0 never enters the z-buffer.
-const INVISIBLE: PixelDepth = PixelDepth {
-    row: 0,
-    col: 0,
-    depth: 0.0,
-    index: 0,
-};
+use crate::zbuffer::{ZBuffer, ZBufferScratch, render_zbuffer_into, resolve, scatter};
 
 /// Renders `points` (frame `b`) as seen by `camera` at `cam_from_b`: the visible points
 /// ([`project_points`](crate::project_points)) z-buffered at the camera's full size
@@ -52,8 +44,6 @@ pub fn render_view(
 /// ```
 #[derive(Clone, Debug)]
 pub struct DepthRenderer {
-    /// One entry per map point of the last [`DepthRenderer::render_view`] (its projected points).
-    projected: Vec<PixelDepth>,
     zbuffer_scratch: ZBufferScratch,
     occlusion_scratch: OcclusionScratch,
     /// The z-buffer before the occlusion filter.
@@ -67,7 +57,6 @@ pub struct DepthRenderer {
 impl Default for DepthRenderer {
     fn default() -> Self {
         DepthRenderer {
-            projected: Vec::new(),
             zbuffer_scratch: ZBufferScratch::default(),
             occlusion_scratch: OcclusionScratch::default(),
             unfiltered: ZBuffer::empty(0, 0),
@@ -78,8 +67,8 @@ impl Default for DepthRenderer {
 }
 
 impl DepthRenderer {
-    /// [`render_view`] into the renderer's buffers: the points projected in parallel into a
-    /// reused list (no compaction, no allocation), z-buffered, then occlusion-filtered when
+    /// [`render_view`] into the renderer's buffers: projection and z-buffer fused (each point
+    /// is read once and never stored as a pixel list), then the occlusion filter when
     /// `occlusion` is given. The result is valid until the next call.
     pub fn render_view(
         &mut self,
@@ -89,38 +78,30 @@ impl DepthRenderer {
         occlusion: Option<&OcclusionParams>,
     ) -> &ZBuffer {
         let points = &points[..points.len().min(MAX_POINTS)];
+        let (width, height) = (camera.width, camera.height);
         let projector = Projector::new(camera, cam_from_b);
-        // Project in point chunks on all threads into a reusable list with one entry per point
-        // (an invisible point gets an empty depth, which the z-buffer skips): the row-band
-        // z-buffer then reads every point once per band, and projecting inside each band would
-        // repeat the f64 projection once per band.
-        const POINTS_PER_TASK: usize = 16 * 1024;
-        self.projected.resize(points.len(), INVISIBLE);
-        self.projected
-            .par_chunks_mut(POINTS_PER_TASK)
-            .zip(points.par_chunks(POINTS_PER_TASK))
+        let (chunk, keys) = self.zbuffer_scratch.ready(points.len(), width * height);
+        points
+            .par_chunks(chunk)
+            .zip(keys.par_iter_mut())
             .enumerate()
-            .for_each(|(task, (out, pts))| {
-                let base = task * POINTS_PER_TASK;
-                for (i, (o, p)) in out.iter_mut().zip(pts).enumerate() {
-                    *o = match projector.pixel(p) {
-                        Some((row, col, depth)) => PixelDepth {
-                            row,
-                            col,
+            .for_each(|(task, (pts, keys))| {
+                let base = task * chunk;
+                for (i, p) in pts.iter().enumerate() {
+                    if let Some((row, col, depth)) = projector.pixel(p) {
+                        scatter(
+                            keys,
+                            width,
+                            height,
+                            row as usize,
+                            col as usize,
                             depth,
-                            index: (base + i) as i32,
-                        },
-                        None => INVISIBLE,
-                    };
+                            (base + i) as i32,
+                        );
+                    }
                 }
             });
-        render_zbuffer_into(
-            camera.width,
-            camera.height,
-            &self.projected,
-            &mut self.zbuffer_scratch,
-            &mut self.unfiltered,
-        );
+        resolve(keys, width, height, &mut self.unfiltered);
         self.finish(camera, occlusion)
     }
 
@@ -187,7 +168,7 @@ mod tests {
         assert_eq!(zb, ZBuffer::empty(64, 48));
     }
 
-    /// The renderer (parallel projection into a reused list, reused buffers) gives exactly the chain of
+    /// The renderer (fused projection + z-buffer, reused buffers) gives exactly the chain of
     /// free functions, across calls with different sizes, poses and occlusion settings, with
     /// points behind the camera, outside the image and beyond 1000 m.
     #[test]

@@ -6,6 +6,8 @@
 //! last writer wins, which is a race and not necessarily the nearest point (§11.2 item 4). Here
 //! the index is deterministic: the nearest point wins, and among equal depths the lower index.
 
+use rayon::prelude::*;
+
 use crate::image::{DepthImage, IndexImage, NO_POINT};
 use crate::projection::PixelDepth;
 
@@ -60,22 +62,87 @@ fn key(depth: f32, index: i32) -> u64 {
 
 const EMPTY_KEY: u64 = u64::MAX;
 
-mod band;
+/// Below this many points per thread the z-buffer runs on one thread (one key image).
+const MIN_POINTS_PER_THREAD: usize = 64 * 1024;
 
-/// Reusable buffers of [`render_zbuffer_into`]: one key image (depth bits and index packed in a
-/// `u64`) per row band of the image, one band per rayon thread. Start with
-/// `ZBufferScratch::default()`; the contents between calls carry no meaning.
+/// Reusable buffers of [`render_zbuffer_into`]: one private key image (depth bits and index
+/// packed in a `u64`) per rayon thread. Start with `ZBufferScratch::default()`; the contents
+/// between calls carry no meaning.
 #[derive(Clone, Debug, Default)]
 pub struct ZBufferScratch {
     keys: Vec<Vec<u64>>,
 }
 
+impl ZBufferScratch {
+    /// Splits `len` points into one chunk per rayon thread (at least
+    /// [`MIN_POINTS_PER_THREAD`] each) and readies one empty key image of `pixels` pixels per
+    /// chunk. Returns the chunk length and the key images.
+    pub(crate) fn ready(&mut self, len: usize, pixels: usize) -> (usize, &mut [Vec<u64>]) {
+        let threads = rayon::current_num_threads().max(1);
+        let chunk = len.div_ceil(threads).max(MIN_POINTS_PER_THREAD);
+        let chunks = len.div_ceil(chunk).max(1);
+        self.keys.resize_with(chunks, Vec::new);
+        self.keys[..chunks].par_iter_mut().for_each(|keys| {
+            keys.clear();
+            keys.resize(pixels, EMPTY_KEY);
+        });
+        (chunk, &mut self.keys[..chunks])
+    }
+}
+
+/// Enters one point into a key image of `width × height` (§4.3): kept when the pixel is inside
+/// and the depth is a number in (0, 1000) m ([`ZBUFFER_INIT_DEPTH`]); the pixel keeps the
+/// smallest (depth, index).
+#[inline(always)]
+pub(crate) fn scatter(
+    keys: &mut [u64],
+    width: usize,
+    height: usize,
+    row: usize,
+    col: usize,
+    depth: f32,
+    index: i32,
+) {
+    let bad_depth = depth.is_nan() || depth <= 0.0 || depth >= ZBUFFER_INIT_DEPTH;
+    if row >= height || col >= width || bad_depth {
+        return;
+    }
+    let slot = &mut keys[row * width + col];
+    *slot = (*slot).min(key(depth, index));
+}
+
+/// Merges the per-thread key images by minimum (order-independent, so deterministic whatever
+/// the split) and decodes them into `out`'s depth and index images.
+pub(crate) fn resolve(keys: &[Vec<u64>], width: usize, height: usize, out: &mut ZBuffer) {
+    out.set_size(width, height);
+    const PIXELS_PER_TASK: usize = 16 * 1024;
+    out.depth
+        .data
+        .par_chunks_mut(PIXELS_PER_TASK)
+        .zip(out.index.data.par_chunks_mut(PIXELS_PER_TASK))
+        .enumerate()
+        .for_each(|(task, (depth, index))| {
+            let base = task * PIXELS_PER_TASK;
+            for (i, (d, idx)) in depth.iter_mut().zip(index.iter_mut()).enumerate() {
+                let k = keys.iter().fold(EMPTY_KEY, |k, buf| k.min(buf[base + i]));
+                (*d, *idx) = if k == EMPTY_KEY {
+                    (0.0, NO_POINT)
+                } else {
+                    (
+                        f32::from_bits((k >> 32) as u32),
+                        ((k & 0xffff_ffff) as i64 + i32::MIN as i64) as i32,
+                    )
+                };
+            }
+        });
+}
+
 /// Renders the z-buffer of `points` into a `width × height` image (§4.3). Deterministic and
 /// independent of the point order: each pixel gets the smallest depth, and the index of the
 /// point with that depth (ties: lower index). Points outside the image, with depth ≤ 0 or NaN,
-/// or at ≥ 1000 m ([`ZBUFFER_INIT_DEPTH`]) are ignored. Runs on all rayon threads (each owns a
-/// band of image rows and keeps the points that fall in it). Allocates its buffers; a loop over
-/// many images should use [`render_zbuffer_into`].
+/// or at ≥ 1000 m ([`ZBUFFER_INIT_DEPTH`]) are ignored. Runs on all rayon threads (one private
+/// buffer per chunk of points, merged by minimum). Allocates its buffers; a loop over many
+/// images should use [`render_zbuffer_into`].
 pub fn render_zbuffer(width: usize, height: usize, points: &[PixelDepth]) -> ZBuffer {
     let mut out = ZBuffer::empty(0, 0);
     render_zbuffer_into(
@@ -97,7 +164,49 @@ pub fn render_zbuffer_into(
     scratch: &mut ZBufferScratch,
     out: &mut ZBuffer,
 ) {
-    band::render_bands(width, height, points, &mut scratch.keys, out);
+    let (chunk, keys) = scratch.ready(points.len(), width * height);
+    points
+        .par_chunks(chunk)
+        .zip(keys.par_iter_mut())
+        .for_each(|(pts, keys)| {
+            for (i, p) in pts.iter().enumerate() {
+                // The key image is larger than the L2 cache and the pixels are random: ask for the
+                // slot of a point a little ahead, so its cache miss overlaps this point's work.
+                if let Some(ahead) = pts.get(i + PREFETCH_DISTANCE) {
+                    prefetch(keys, ahead.row as usize * width + ahead.col as usize);
+                }
+                scatter(
+                    keys,
+                    width,
+                    height,
+                    p.row as usize,
+                    p.col as usize,
+                    p.depth,
+                    p.index,
+                );
+            }
+        });
+    resolve(keys, width, height, out);
+}
+
+/// How many points ahead [`prefetch`] is asked for (measured: 16–32 work alike here).
+pub(crate) const PREFETCH_DISTANCE: usize = 24;
+
+/// A cache prefetch hint for `keys[slot]`; nothing for a slot outside `keys` (such a point is
+/// skipped by [`scatter`]) or on targets without one.
+#[inline(always)]
+pub(crate) fn prefetch(keys: &[u64], slot: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(k) = keys.get(slot) {
+        // SAFETY: a prefetch has no effect on memory or program state; the pointer is valid.
+        unsafe {
+            std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
+                (k as *const u64).cast(),
+            )
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (keys, slot);
 }
 
 #[cfg(test)]
@@ -153,10 +262,10 @@ mod tests {
         assert_eq!(render_zbuffer(3, 2, &[]), ZBuffer::empty(3, 2));
     }
 
-    /// The row-band parallel path (many points, any number of threads and so of bands,
-    /// including more bands than rows would need) equals a sequential minimum.
+    /// The chunked parallel path (many points, any number of threads and so of chunks) equals
+    /// a sequential minimum, with the scratch reused across thread counts and sizes.
     #[test]
-    fn row_bands_match_one_buffer() {
+    fn parallel_chunks_match_a_sequential_minimum() {
         let n = 300_000u32;
         // A fixed pseudo-random pattern: many points per pixel, repeated depths for ties,
         // and some points outside the image or with invalid depths.
@@ -188,7 +297,7 @@ mod tests {
         assert!(sequential.index.data.iter().all(|&i| i != NO_POINT));
         let mut scratch = ZBufferScratch::default();
         let mut out = ZBuffer::empty(0, 0);
-        for threads in [1, 2, 3, 5, 40] {
+        for threads in [1, 2, 3, 5] {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()
@@ -199,7 +308,6 @@ mod tests {
                     sequential,
                     "{threads} threads"
                 );
-                // Reused scratch across band counts and sizes.
                 render_zbuffer_into(w, h, &points, &mut scratch, &mut out);
                 assert_eq!(out, sequential, "{threads} threads, reused scratch");
                 render_zbuffer_into(7, 3, &points, &mut scratch, &mut out);
