@@ -91,7 +91,29 @@ impl CorrPyramid {
     /// Implementation: one gather of the (2r+2)² integer positions from ⌊coords/2^l⌋ − r of every
     /// level, zeroed outside the level, blended with the four weights of the fractional offset
     /// that all samples of a (pixel, level) share. Differentiable in the volume and in `coords`.
+    ///
+    /// On plain f32 Flex tensors (inference) the same arithmetic runs as one loop
+    /// (`flex_lookup`), bit-identical to the tensor formulation.
     pub fn lookup(&self, coords: Tensor<4>, radius: usize) -> Tensor<4> {
+        #[cfg(feature = "flex")]
+        let coords = {
+            let layout = crate::flex_lookup::PyramidLayout {
+                sizes: &self.sizes,
+                starts: &self.starts,
+                batch: self.batch,
+                height: self.height,
+                width: self.width,
+            };
+            match crate::flex_lookup::lookup(&layout, &self.flat, coords, radius) {
+                Ok(window) => return window,
+                Err(coords) => coords,
+            }
+        };
+        self.lookup_tensor_ops(coords, radius)
+    }
+
+    /// [`lookup`](Self::lookup) in differentiable tensor operations (every backend; training).
+    fn lookup_tensor_ops(&self, coords: Tensor<4>, radius: usize) -> Tensor<4> {
         let (b, h, w) = (self.batch, self.height, self.width);
         let (n, nl) = (b * h * w, self.sizes.len());
         let device = coords.device();
@@ -228,6 +250,47 @@ mod tests {
         let coords = coords_grid(2, h, w, &device);
         let d = max_abs_diff(p.lookup(coords.clone(), 4), p.lookup_grid_sample(coords, 4));
         assert!(d < 1e-5, "integer positions: max diff {d}");
+    }
+
+    /// The Flex inference loop against the tensor formulation it replaces there: same bits,
+    /// on positions inside, on the borders and far outside every level, with a batch of 2.
+    #[test]
+    fn inference_loop_equals_the_tensor_formulation() {
+        let device = crate::test_device();
+        let (h, w) = (8, 10);
+        let f1 = Tensor::<4>::random([2, 8, h, w], Distribution::Normal(0.0, 1.0), &device);
+        let f2 = Tensor::<4>::random([2, 8, h, w], Distribution::Normal(0.0, 1.0), &device);
+        let p = CorrPyramid::new(f1, f2, 3);
+        let flow = Tensor::<4>::random([2, 2, h, w], Distribution::Uniform(-12.0, 12.0), &device);
+        for coords in [
+            coords_grid(2, h, w, &device) + flow,
+            coords_grid(2, h, w, &device),
+        ] {
+            for radius in [1, 4] {
+                let fast: Vec<f32> = p
+                    .lookup(coords.clone(), radius)
+                    .into_data()
+                    .try_into_vec_as()
+                    .unwrap();
+                let ops: Vec<f32> = p
+                    .lookup_tensor_ops(coords.clone(), radius)
+                    .into_data()
+                    .try_into_vec_as()
+                    .unwrap();
+                assert_eq!(fast.len(), ops.len());
+                let differ = fast
+                    .iter()
+                    .zip(&ops)
+                    .filter(|(a, b)| a.to_bits() != b.to_bits())
+                    .count();
+                assert_eq!(
+                    differ,
+                    0,
+                    "radius {radius}: {differ} of {} values differ",
+                    fast.len()
+                );
+            }
+        }
     }
 
     #[test]

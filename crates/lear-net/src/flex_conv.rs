@@ -368,9 +368,12 @@ mod tests {
 
     /// The fast path against burn's convolution on every kernel/stride/padding shape the
     /// networks use, with odd sizes so that every border case of the im2col is exercised.
+    /// (C_in, C_out, kernel, stride, padding).
+    type Case = (usize, usize, [usize; 2], usize, [usize; 2]);
+
     #[test]
     fn matches_burns_convolution() {
-        let cases: &[(usize, usize, [usize; 2], usize, [usize; 2])] = &[
+        let cases: &[Case] = &[
             (3, 8, [7, 7], 2, [3, 3]),
             (5, 7, [3, 3], 1, [1, 1]),
             (5, 6, [3, 3], 2, [1, 1]),

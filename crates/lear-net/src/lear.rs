@@ -81,7 +81,7 @@ impl LearConfig {
                 reason: "must be positive",
             });
         }
-        if self.edge_widths[3] % 2 != 0 {
+        if !self.edge_widths[3].is_multiple_of(2) {
             return Err(NetError::Config {
                 field: "edge_widths[3]",
                 value: self.edge_widths[3].to_string(),

@@ -21,6 +21,9 @@
 //! - [`weights`]: our own model files (burnpack + architecture and config metadata).
 //! - [`error`]: the crate's error type, [`NetError`].
 #![warn(missing_docs)]
+// The backend fast paths return `Err(input)` to hand the untouched input tensor back to the
+// generic path; boxing it would cost an allocation on every call of the hot path.
+#![allow(clippy::result_large_err)]
 
 pub mod ablation;
 pub mod config;
@@ -32,6 +35,10 @@ pub mod evloc;
 pub mod extractor;
 #[cfg(feature = "flex")]
 mod flex_conv;
+#[cfg(feature = "flex")]
+mod flex_gru;
+#[cfg(feature = "flex")]
+mod flex_lookup;
 pub mod formula;
 pub mod fusion;
 pub mod import;

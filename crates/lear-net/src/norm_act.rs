@@ -259,18 +259,16 @@ mod tests {
     }
 
     /// A constant plane: zero variance, so the output is ReLU(0) = 0 (ε keeps it finite).
+    /// Flex's f64 statistics give exactly 0; LibTorch's f32 mean may be an ulp off, which ε
+    /// (σ ≥ √ε ≈ 3e-3) magnifies to ~1e-4 at most.
     #[test]
     fn constant_plane_normalises_to_zero() {
         let device = crate::test_device();
         let norm = NormalizationConfig::Instance(InstanceNormConfig::new(1).with_affine(false))
             .init(&device);
         let y = norm_relu(&norm, Tensor::<4>::ones([1, 1, 4, 4], &device) * 7.0);
-        assert!(
-            y.into_data()
-                .try_to_vec::<f32>()
-                .unwrap()
-                .iter()
-                .all(|&v| v == 0.0)
-        );
+        let y = y.into_data().try_to_vec::<f32>().unwrap();
+        let worst = y.iter().fold(0f32, |m, v| m.max(v.abs()));
+        assert!(worst.is_finite() && worst < 1e-3, "max |y| {worst}");
     }
 }

@@ -67,7 +67,23 @@ impl SepConvGRU {
     }
 }
 
+/// One GRU pass; on plain f32 Flex tensors (inference) the fused `flex_gru` loop.
 fn gru_pass(
+    convz: &Conv2d,
+    convr: &Conv2d,
+    convq: &Conv2d,
+    h: Tensor<4>,
+    x: Tensor<4>,
+) -> Tensor<4> {
+    #[cfg(feature = "flex")]
+    if let Some(h) = crate::flex_gru::gru_pass(convz, convr, convq, &h, &x) {
+        return h;
+    }
+    gru_pass_tensor_ops(convz, convr, convq, h, x)
+}
+
+/// [`gru_pass`] in differentiable tensor operations (every backend; training).
+fn gru_pass_tensor_ops(
     convz: &Conv2d,
     convr: &Conv2d,
     convq: &Conv2d,
@@ -279,6 +295,31 @@ mod tests {
             SepConvGRUConfig::new(256, 512).init(&device).num_params(),
             5_899_776
         );
+    }
+
+    /// The fused Flex pass against the tensor formulation, on random weights and states with a
+    /// batch of 2 and both kernel orientations of the SepConvGRU.
+    #[test]
+    fn fused_gru_pass_equals_the_tensor_formulation() {
+        let device = crate::test_device();
+        let gru = SepConvGRUConfig::new(6, 5).init(&device);
+        let random = |c| {
+            Tensor::<4>::random(
+                [2, c, 7, 9],
+                burn::tensor::Distribution::Normal(0.0, 1.0),
+                &device,
+            )
+        };
+        let (h, x) = (random(6), random(5));
+        for (z, r, q) in [
+            (&gru.convz1, &gru.convr1, &gru.convq1),
+            (&gru.convz2, &gru.convr2, &gru.convq2),
+        ] {
+            let fused = gru_pass(z, r, q, h.clone(), x.clone());
+            let ops = gru_pass_tensor_ops(z, r, q, h.clone(), x.clone());
+            let diff = (fused - ops).abs().max().into_scalar::<f32>();
+            assert!(diff < 1e-5, "max |diff| {diff}");
+        }
     }
 
     #[test]
