@@ -39,6 +39,8 @@ mod flex_conv;
 mod flex_gru;
 #[cfg(feature = "flex")]
 mod flex_lookup;
+#[cfg(feature = "flex")]
+mod flex_upsample;
 pub mod formula;
 pub mod fusion;
 pub mod import;

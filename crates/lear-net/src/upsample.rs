@@ -9,7 +9,18 @@ use burn::tensor::ops::PadMode;
 /// `flow` [N, 2, H, W] (1/8 px), `mask` [N, 576, H, W] (channel k·64 + a·8 + b, k = 3·ky + kx
 /// the 3×3 neighbour, (a, b) the sub-pixel) → [N, 2, 8H, 8W] in full-resolution px: output
 /// pixel (8r + a, 8c + b) = Σ_k softmax_k(mask) · 8·flow(neighbour k of (r, c)), zero outside.
+///
+/// On plain f32 Flex tensors (inference) this runs as two loops (`flex_upsample`).
 pub fn convex_upsample(flow: Tensor<4>, mask: Tensor<4>) -> Tensor<4> {
+    #[cfg(feature = "flex")]
+    if let Some(up) = crate::flex_upsample::convex_upsample(&flow, &mask) {
+        return up;
+    }
+    convex_upsample_tensor_ops(flow, mask)
+}
+
+/// [`convex_upsample`] in differentiable tensor operations (every backend; training).
+fn convex_upsample_tensor_ops(flow: Tensor<4>, mask: Tensor<4>) -> Tensor<4> {
     let [n, _, h, w] = flow.dims();
     let weights = softmax(mask.reshape([n, 1, 9, 8, 8, h, w]), 2);
     // The 3×3 zero-padded neighbourhood of 8·flow, neighbour-major as F.unfold orders it.
@@ -44,6 +55,19 @@ mod tests {
         // Corner pixel (0, 0) has 4 of 9 neighbours inside: 4 · 4/9.
         let c = up.slice([0..1, 0..1, 0..1, 0..1]).into_scalar::<f32>();
         assert!((c - 16.0 / 9.0).abs() < 1e-5, "{c}");
+    }
+
+    /// The inference loops against the tensor formulation: batch 2, borders, large logits.
+    #[test]
+    fn inference_loops_equal_the_tensor_formulation() {
+        let device = crate::test_device();
+        let flow = Tensor::<4>::random([2, 2, 5, 7], Distribution::Normal(0.0, 3.0), &device);
+        let mask = Tensor::<4>::random([2, 576, 5, 7], Distribution::Normal(0.0, 20.0), &device);
+        let fast = convex_upsample(flow.clone(), mask.clone());
+        let ops = convex_upsample_tensor_ops(flow, mask);
+        assert_eq!(fast.dims(), [2, 2, 40, 56]);
+        let diff = (fast - ops).abs().max().into_scalar::<f32>();
+        assert!(diff < 1e-4, "max |diff| {diff}");
     }
 
     #[test]
