@@ -331,6 +331,10 @@ impl ConvGeometry {
                     0
                 };
                 let last = last.max(first);
+                if sx == 1 && sy == 1 && w_in == w_out {
+                    self.im2col_tap_rows(plane, ky, kx, y0, y1, first, last, row);
+                    return;
+                }
                 for (y, dst) in (y0..y1).zip(row.chunks_exact_mut(w_out)) {
                     let iy = (y * sy + ky) as isize - self.pad_top as isize;
                     if iy < 0 || iy >= self.height as isize {
@@ -356,6 +360,55 @@ impl ConvGeometry {
                     }
                 }
             });
+    }
+
+    /// One im2col row (tap (·, ky, kx)) of output rows `y0..y1` for a stride-1 convolution whose
+    /// output is as wide as its input: the input rows the tap reads are one contiguous span of
+    /// the plane shifted by kx − pad, so the valid rows are copied at once (one large copy
+    /// instead of one 64-float copy per row, whose call overhead dominated at 1/8 resolution)
+    /// and the columns `..first` and `last..`, which the shift filled from the neighbouring
+    /// rows, are zeroed afterwards.
+    #[allow(clippy::too_many_arguments)] // one tap of one tile
+    fn im2col_tap_rows(
+        &self,
+        plane: &[f32],
+        ky: usize,
+        kx: usize,
+        y0: usize,
+        y1: usize,
+        first: usize,
+        last: usize,
+        dst: &mut [f32],
+    ) {
+        let w = self.width;
+        // Output rows y whose input row y + ky − pad_top lies inside [0, H).
+        let ya = (self.pad_top.saturating_sub(ky)).clamp(y0, y1);
+        let yb = (self.height + self.pad_top)
+            .saturating_sub(ky)
+            .clamp(ya, y1);
+        dst[..(ya - y0) * w].fill(0.0);
+        dst[(yb - y0) * w..].fill(0.0);
+        if yb == ya {
+            return;
+        }
+        let span = &mut dst[(ya - y0) * w..(yb - y0) * w];
+        // span[i] = plane[start + i], start = (ya + ky − pad_top)·W + kx − pad_left; indices
+        // outside the plane can only fall on the border columns zeroed below.
+        let start = ((ya + ky - self.pad_top) * w) as isize + kx as isize - self.pad_left as isize;
+        let lo = (-start).max(0) as usize;
+        let hi = (plane.len() as isize - start).clamp(0, span.len() as isize) as usize;
+        if lo < hi {
+            let from = (start + lo as isize) as usize;
+            span[lo..hi].copy_from_slice(&plane[from..from + (hi - lo)]);
+        }
+        span[..lo].fill(0.0);
+        span[hi.max(lo)..].fill(0.0);
+        if first > 0 || last < w {
+            for row in span.chunks_exact_mut(w) {
+                row[..first].fill(0.0);
+                row[last..].fill(0.0);
+            }
+        }
     }
 }
 
