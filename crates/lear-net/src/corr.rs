@@ -23,6 +23,10 @@ use crate::sampling::bilinear_sampler;
 pub struct CorrPyramid {
     /// [B·H·W, Σ_l H_l·W_l]: row = source pixel, then level l's targets row-major at `starts[l]`.
     flat: Tensor<2>,
+    /// The same levels, one [B·H·W, H_l·W_l] matrix each, for LibTorch's native grid sampling
+    /// (`tch_lookup`; ~28 MB at EVLoc's size, kept only in builds with the `tch` feature).
+    #[cfg(feature = "tch")]
+    levels: Vec<Tensor<2>>,
     sizes: Vec<[usize; 2]>,
     starts: Vec<usize>,
     batch: usize,
@@ -54,6 +58,8 @@ impl CorrPyramid {
             start += hl * wl;
         }
         Self {
+            #[cfg(feature = "tch")]
+            levels: parts.clone(),
             flat: Tensor::cat(parts, 1),
             sizes,
             starts,
@@ -93,7 +99,8 @@ impl CorrPyramid {
     /// that all samples of a (pixel, level) share. Differentiable in the volume and in `coords`.
     ///
     /// On plain f32 Flex tensors (inference) the same arithmetic runs as one loop
-    /// (`flex_lookup`), bit-identical to the tensor formulation.
+    /// (`flex_lookup`), bit-identical to the tensor formulation; on LibTorch tensors (inference)
+    /// as LibTorch's native grid sampling (`tch_lookup`), as the official code does it.
     pub fn lookup(&self, coords: Tensor<4>, radius: usize) -> Tensor<4> {
         #[cfg(feature = "flex")]
         let coords = {
@@ -108,6 +115,17 @@ impl CorrPyramid {
                 Ok(window) => return window,
                 Err(coords) => coords,
             }
+        };
+        #[cfg(feature = "tch")]
+        let coords = match crate::tch_lookup::lookup(
+            &self.levels,
+            &self.sizes,
+            [self.batch, self.height, self.width],
+            coords,
+            radius,
+        ) {
+            Ok(window) => return window,
+            Err(coords) => coords,
         };
         self.lookup_tensor_ops(coords, radius)
     }
@@ -252,11 +270,13 @@ mod tests {
         assert!(d < 1e-5, "integer positions: max diff {d}");
     }
 
-    /// The Flex inference loop against the tensor formulation it replaces there: same bits,
-    /// on positions inside, on the borders and far outside every level, with a batch of 2.
+    /// The inference paths against the tensor formulation they replace: Flex's loop gives the
+    /// same bits, LibTorch's grid sampler the same values to 1e-5; positions inside, on the
+    /// borders and far outside every level, with a batch of 2.
     #[test]
     fn inference_loop_equals_the_tensor_formulation() {
         let device = crate::test_device();
+        let exact = format!("{device:?}").to_lowercase().contains("flex");
         let (h, w) = (8, 10);
         let f1 = Tensor::<4>::random([2, 8, h, w], Distribution::Normal(0.0, 1.0), &device);
         let f2 = Tensor::<4>::random([2, 8, h, w], Distribution::Normal(0.0, 1.0), &device);
@@ -278,10 +298,13 @@ mod tests {
                     .try_into_vec_as()
                     .unwrap();
                 assert_eq!(fast.len(), ops.len());
+                // Flex's loop repeats the tensor arithmetic (same bits); LibTorch's grid
+                // sampler computes the same bilinear weights in its own order.
+                let tolerance = if exact { 0.0 } else { 1e-5 };
                 let differ = fast
                     .iter()
                     .zip(&ops)
-                    .filter(|(a, b)| a.to_bits() != b.to_bits())
+                    .filter(|(a, b)| a.to_bits() != b.to_bits() && (*a - *b).abs() > tolerance)
                     .count();
                 assert_eq!(
                     differ,

@@ -47,6 +47,8 @@ pub mod import;
 pub mod lear;
 pub mod norm_act;
 pub mod sampling;
+#[cfg(feature = "tch")]
+mod tch_lookup;
 pub mod update;
 pub mod upsample;
 pub mod warp;

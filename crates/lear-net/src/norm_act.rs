@@ -205,7 +205,11 @@ mod libtorch {
             ),
             _ => input.shallow_clone(),
         };
-        let y = y.relu();
+        // In place: the normalised tensor is ours alone.
+        let y = {
+            let mut y = y;
+            y.relu_()
+        };
         Ok(Tensor::from_primitive::<LibTorch>(TchTensor::new(y)))
     }
 }
