@@ -9,9 +9,8 @@ use burn::module::Module;
 use burn::nn::conv::Conv2d;
 use burn::nn::norm::{Normalization, NormalizationConfig};
 use burn::nn::{BatchNormConfig, InstanceNormConfig};
-use burn::tensor::activation::relu;
 
-use crate::norm_act::norm_relu;
+use crate::norm_act::{add_relu, norm_relu};
 use burn::tensor::{Device, Tensor};
 
 use crate::conv::{self, ConvInit, conv2d};
@@ -116,7 +115,7 @@ impl ResidualBlock {
             (Some(down), None) => conv::forward(down, x),
             (None, _) => x,
         };
-        relu(shortcut + y)
+        add_relu(shortcut, y)
     }
 }
 

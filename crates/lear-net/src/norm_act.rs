@@ -1,5 +1,6 @@
 //! `ReLU(norm(x))`, the normalisation + activation pair of every RAFT block (lear-reference.md
-//! §2.1 "Norm layers"), in one pass over the activation where the backend allows it.
+//! §2.1 "Norm layers"), and the residual `ReLU(a + b)`, in one pass over the activation where the
+//! backend allows it.
 //!
 //! Why it exists: burn 0.22.1 writes instance norm as a group norm of six tensor operations
 //! (mean, subtract, square, mean, add ε, divide) and eval-mode batch norm as five, each a full
@@ -37,6 +38,22 @@ pub fn norm_relu(norm: &Normalization, x: Tensor<4>) -> Tensor<4> {
         Err(x) => x,
     };
     relu(norm.forward(x))
+}
+
+/// `ReLU(a + b)` for two tensors of the same shape: the residual connection of RAFT's
+/// `ResidualBlock` (§2.1), in one pass on Flex and with an in-place ReLU on LibTorch.
+pub fn add_relu(a: Tensor<4>, b: Tensor<4>) -> Tensor<4> {
+    #[cfg(feature = "flex")]
+    let (a, b) = match flex::add_relu(a, b) {
+        Ok(y) => return y,
+        Err(ab) => ab,
+    };
+    #[cfg(feature = "tch")]
+    let (a, b) = match libtorch::add_relu(a, b) {
+        Ok(y) => return y,
+        Err(ab) => ab,
+    };
+    relu(a + b)
 }
 
 /// Whether `norm` normalises with fixed per-channel statistics on `x`'s device (batch norm in
@@ -130,6 +147,42 @@ mod flex {
         Ok(Tensor::from_primitive::<Flex>(FlexTensor::from_data(data)))
     }
 
+    /// The Flex `ReLU(a + b)`, or `Err((a, b))` when it does not apply.
+    #[allow(clippy::type_complexity)]
+    pub(super) fn add_relu(
+        a: Tensor<4>,
+        b: Tensor<4>,
+    ) -> Result<Tensor<4>, (Tensor<4>, Tensor<4>)> {
+        let plain = |t: &Tensor<4>| t.dtype() == DType::F32 && !t.device().is_autodiff();
+        if !plain(&a) || !plain(&b) || a.dims() != b.dims() {
+            return Err((a, b));
+        }
+        let (Ok(pa), Ok(pb)) = (
+            a.clone().try_into_primitive::<Flex>(),
+            b.clone().try_into_primitive::<Flex>(),
+        ) else {
+            return Err((a, b));
+        };
+        let shape = a.dims();
+        let plane = (shape[2] * shape[3]).max(1);
+        let (xa, xb) = (
+            crate::flex_conv::contiguous_f32(&pa),
+            crate::flex_conv::contiguous_f32(&pb),
+        );
+        if xa.len() % plane != 0 || xa.is_empty() {
+            return Err((a, b));
+        }
+        let out = crate::flex_conv::fill_planes(xa.len(), plane, |p, dst| {
+            let (sa, sb) = (&xa[p * plane..][..plane], &xb[p * plane..][..plane]);
+            for ((d, &u), &v) in dst.iter_mut().zip(sa).zip(sb) {
+                d.write((u + v).max(0.0));
+            }
+        });
+        Ok(Tensor::from_primitive::<Flex>(FlexTensor::from_data(
+            TensorData::new(out, shape),
+        )))
+    }
+
     /// (1/σ, −μ/σ) of one instance-norm plane, σ = √(biased variance + ε), statistics in f64.
     fn instance_affine(plane: &[f32], epsilon: f64) -> (f32, f32) {
         let n = plane.len().max(1) as f64;
@@ -152,6 +205,26 @@ mod libtorch {
     use burn::backend::libtorch::TchTensor;
     use burn::nn::norm::Normalization;
     use burn::tensor::Tensor;
+
+    /// The LibTorch `ReLU(a + b)` (ReLU in place on the fresh sum), or `Err((a, b))`.
+    #[allow(clippy::type_complexity)]
+    pub(super) fn add_relu(
+        a: Tensor<4>,
+        b: Tensor<4>,
+    ) -> Result<Tensor<4>, (Tensor<4>, Tensor<4>)> {
+        if a.device().is_autodiff() || a.dims() != b.dims() {
+            return Err((a, b));
+        }
+        let (Ok(ta), Ok(tb)) = (
+            a.clone().try_into_primitive::<LibTorch>(),
+            b.clone().try_into_primitive::<LibTorch>(),
+        ) else {
+            return Err((a, b));
+        };
+        let mut sum = &ta.tensor + &tb.tensor;
+        let y = sum.relu_();
+        Ok(Tensor::from_primitive::<LibTorch>(TchTensor::new(y)))
+    }
 
     /// The LibTorch fast path, or `Err(x)` when it does not apply.
     pub(super) fn norm_relu(norm: &Normalization, x: Tensor<4>) -> Result<Tensor<4>, Tensor<4>> {
@@ -260,6 +333,15 @@ mod tests {
             let diff = max_diff(got, expected);
             assert!(diff < 1e-5, "{norm:?}: max |diff| {diff}");
         }
+    }
+
+    #[test]
+    fn add_relu_is_relu_of_the_sum() {
+        let device = crate::test_device();
+        let a = Tensor::<4>::random([2, 3, 5, 7], Distribution::Normal(0.0, 1.0), &device);
+        let b = Tensor::<4>::random([2, 3, 5, 7], Distribution::Normal(0.0, 1.0), &device);
+        let diff = max_diff(add_relu(a.clone(), b.clone()), relu(a + b));
+        assert_eq!(diff, 0.0);
     }
 
     /// A constant plane: zero variance, so the output is ReLU(0) = 0 (ε keeps it finite).
