@@ -48,6 +48,8 @@ pub mod lear;
 pub mod norm_act;
 pub mod sampling;
 #[cfg(feature = "tch")]
+mod tch_gru;
+#[cfg(feature = "tch")]
 mod tch_lookup;
 pub mod update;
 pub mod upsample;

@@ -67,7 +67,8 @@ impl SepConvGRU {
     }
 }
 
-/// One GRU pass; on plain f32 Flex tensors (inference) the fused `flex_gru` loop.
+/// One GRU pass; on plain f32 Flex tensors (inference) the fused `flex_gru` loop, on LibTorch
+/// tensors (inference) `tch_gru`'s in-place version.
 fn gru_pass(
     convz: &Conv2d,
     convr: &Conv2d,
@@ -77,6 +78,10 @@ fn gru_pass(
 ) -> Tensor<4> {
     #[cfg(feature = "flex")]
     if let Some(h) = crate::flex_gru::gru_pass(convz, convr, convq, &h, &x) {
+        return h;
+    }
+    #[cfg(feature = "tch")]
+    if let Some(h) = crate::tch_gru::gru_pass(convz, convr, convq, &h, &x) {
         return h;
     }
     gru_pass_tensor_ops(convz, convr, convq, h, x)
