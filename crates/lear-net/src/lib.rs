@@ -4,12 +4,12 @@
 //! Module map (one idea per module; each cites the lear-reference.md section it implements):
 //! - [`config`]: [`NetConfig`], every width and count (defaults = the paper's), input checks (§2.9).
 //! - [`conv`]: Conv2d constructors with PyTorch's initialisation (§2.1).
-//! - [`norm_act`]: ReLU(norm(x)) in one pass on Flex, LibTorch's fused norms on tch (§2.1).
+//! - [`norm_act`]: ReLU(norm(x)) and the residual ReLU(a + b), fused per backend (§2.1).
 //! - [`extractor`]: [`ResidualBlock`], [`BasicEncoder`] with instance / batch / no norm (§2.1).
 //! - [`corr`]: all-pairs correlation, pyramid and the fast windowed lookup (§2.5).
 //! - [`update`]: motion encoder, [`SepConvGRU`], flow head, mask head, [`BasicUpdateBlock`] (§2.4).
 //! - [`upsample`]: convex ×8 upsampling (§2.6).
-//! - [`warp`]: validity-masked backward warp (§2.7).
+//! - [`warp`](mod@warp): validity-masked backward warp (§2.7).
 //! - [`sampling`]: `coords_grid` and RAFT's `bilinear_sampler`.
 //! - [`edge`]: the HED VGG trunk, [`DecoderEdge`] and HEAD's [`EdgeDetector`] (§2.3.1, §2.3.4, §2.8).
 //! - [`fusion`]: [`EncoderEdgeFusion`], LEAR's CFF depth encoder (§2.3.1).
@@ -20,6 +20,15 @@
 //! - [`import`]: official `.pth` import through burn's `PytorchStore` (§2.11 key mapping).
 //! - [`weights`]: our own model files (burnpack + architecture and config metadata).
 //! - [`error`]: the crate's error type, [`NetError`].
+//!
+//! Backend fast paths (private; inference only, i.e. tensors that are not on an autodiff
+//! device; training and every other case use the differentiable tensor formulation beside them,
+//! which the unit tests compare them with):
+//! - Flex (`flex` feature): `flex_conv` (tiled im2col + gemm convolution), `flex_gru` (the fused
+//!   SepConvGRU pass), `flex_lookup` (the correlation lookup, bit-identical), `flex_upsample`
+//!   (convex upsampling); [`norm_act`] (norm + ReLU, residual + ReLU in one pass).
+//! - LibTorch (`tch` feature): `tch_lookup` (native grid sampling, as the official code),
+//!   `tch_gru` (in-place gate arithmetic); [`norm_act`] (LibTorch's fused norm kernels).
 #![warn(missing_docs)]
 // The backend fast paths return `Err(input)` to hand the untouched input tensor back to the
 // generic path; boxing it would cost an allocation on every call of the hot path.
