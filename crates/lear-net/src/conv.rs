@@ -73,6 +73,23 @@ pub fn forward(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
     conv.forward(x)
 }
 
+/// `ReLU(conv(x))`: every conv + ReLU pair of the networks (VGG trunk, motion encoder, heads).
+/// On Flex the ReLU is applied to each output tile right after its product; on LibTorch in
+/// place on the convolution's output; otherwise `relu(conv.forward(x))`.
+pub fn forward_relu(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
+    #[cfg(feature = "flex")]
+    let x = match crate::flex_conv::try_conv2d_relu(conv, x) {
+        Ok(y) => return y,
+        Err(x) => x,
+    };
+    #[cfg(feature = "tch")]
+    let x = match crate::tch_conv::conv2d_relu(conv, x) {
+        Ok(y) => return y,
+        Err(x) => x,
+    };
+    burn::tensor::activation::relu(conv.forward(x))
+}
+
 /// Several convolutions of the same input with the same kernel, stride and padding, run as one
 /// convolution whose output channels are theirs stacked (each output channel is computed exactly
 /// as alone). The SepConvGRU's update and reset gates read the same [h, x] (§2.4), so one larger
@@ -190,6 +207,39 @@ mod tests {
         let bound = 1.0 / 80f32.sqrt();
         assert!(w.iter().all(|v| v.abs() <= bound));
         assert!(w.iter().any(|v| v.abs() > 0.8 * bound));
+    }
+
+    /// conv + ReLU on every path (3×3 tiled, 1×5, 1×1 pointwise, stride 2) against
+    /// `relu(conv.forward(x))`.
+    #[test]
+    fn conv_relu_equals_relu_of_the_conv() {
+        use burn::tensor::Distribution;
+        let device = crate::test_device();
+        for (cin, cout, kernel, stride, padding, size) in [
+            (32, 8, [3, 3], 1, [1, 1], [45, 40]),
+            (9, 5, [1, 5], 1, [0, 2], [13, 11]),
+            (6, 4, [1, 1], 1, [0, 0], [13, 11]),
+            (5, 6, [3, 3], 2, [1, 1], [13, 11]),
+        ] {
+            let conv = conv2d(
+                cin,
+                cout,
+                kernel,
+                stride,
+                padding,
+                ConvInit::PytorchDefault,
+                &device,
+            );
+            let x = Tensor::<4>::random(
+                [2, cin, size[0], size[1]],
+                Distribution::Normal(0.0, 1.0),
+                &device,
+            );
+            let expected = burn::tensor::activation::relu(conv.forward(x.clone()));
+            let got = forward_relu(&conv, x);
+            let diff = (got - expected).abs().max().into_scalar::<f32>();
+            assert!(diff < 1e-4, "{kernel:?} stride {stride}: max |diff| {diff}");
+        }
     }
 
     #[test]

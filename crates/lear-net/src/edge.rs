@@ -11,7 +11,7 @@
 
 use burn::nn::conv::Conv2d;
 use burn::prelude::*;
-use burn::tensor::activation::{relu, sigmoid};
+use burn::tensor::activation::sigmoid;
 use burn::tensor::module::{interpolate, max_pool2d};
 use burn::tensor::ops::{InterpolateMode, InterpolateOptions, MaxPoolOptions};
 
@@ -65,7 +65,7 @@ pub fn vgg_stage_forward(stage: &[Option<Conv2d>], x: Tensor<4>) -> Tensor<4> {
         x = max_pool2d(x, MaxPoolOptions::new([2, 2]));
     }
     for conv in stage.iter().flatten() {
-        x = relu(crate::conv::forward(conv, x));
+        x = crate::conv::forward_relu(conv, x);
     }
     x
 }

@@ -49,6 +49,18 @@ pub(crate) fn try_conv2d(conv: &Conv2d, x: Tensor<4>) -> Result<Tensor<4>, Tenso
     )
 }
 
+/// `ReLU(conv(x))` through the Flex fast path, the ReLU applied to each output tile right after
+/// its product (while it is in cache), or `Err(x)` as [`try_conv2d`].
+pub(crate) fn try_conv2d_relu(conv: &Conv2d, x: Tensor<4>) -> Result<Tensor<4>, Tensor<4>> {
+    try_conv2d_full(
+        conv,
+        conv.weight.val(),
+        conv.bias.as_ref().map(|b| b.val()),
+        x,
+        true,
+    )
+}
+
 /// [`try_conv2d`] with `conv`'s geometry (kernel, stride, padding) but the given `weight`
 /// [C_out, C_in, kh, kw] and `bias` [C_out].
 pub(crate) fn try_conv2d_with(
@@ -56,6 +68,17 @@ pub(crate) fn try_conv2d_with(
     weight: Tensor<4>,
     bias: Option<Tensor<1>>,
     x: Tensor<4>,
+) -> Result<Tensor<4>, Tensor<4>> {
+    try_conv2d_full(conv, weight, bias, x, false)
+}
+
+/// [`try_conv2d_with`], followed by a ReLU when `relu`.
+fn try_conv2d_full(
+    conv: &Conv2d,
+    weight: Tensor<4>,
+    bias: Option<Tensor<1>>,
+    x: Tensor<4>,
+    relu: bool,
 ) -> Result<Tensor<4>, Tensor<4>> {
     if conv.groups != 1 || conv.dilation != [1, 1] || x.dtype() != DType::F32 {
         return Err(x);
@@ -100,7 +123,7 @@ pub(crate) fn try_conv2d_with(
     let input = contiguous_f32(&input);
     let weight = contiguous_f32(&weight);
     let bias = bias.as_ref().map(contiguous_f32);
-    let out = geometry.run(&input, &weight, bias.as_deref());
+    let out = geometry.run(&input, &weight, bias.as_deref(), relu);
     let shape = [
         batch,
         geometry.out_channels,
@@ -148,6 +171,11 @@ pub(crate) fn fill_planes(
     out
 }
 
+/// `x ← max(x, 0)`.
+fn relu_in_place(xs: &mut [f32]) {
+    xs.iter_mut().for_each(|v| *v = v.max(0.0));
+}
+
 /// Sizes of one convolution (pixels; padding as applied before the first row / column).
 #[derive(Debug, Clone, Copy)]
 struct ConvGeometry {
@@ -183,8 +211,8 @@ impl ConvGeometry {
     }
 
     /// The convolution of `input` ([B, C, H, W]) with `weight` ([C_out, C, kh, kw]) plus `bias`,
-    /// as a row-major [B, C_out, H_out, W_out] buffer.
-    fn run(&self, input: &[f32], weight: &[f32], bias: Option<&[f32]>) -> Vec<f32> {
+    /// as a row-major [B, C_out, H_out, W_out] buffer; with `relu`, ReLU of it.
+    fn run(&self, input: &[f32], weight: &[f32], bias: Option<&[f32]>, relu: bool) -> Vec<f32> {
         let out_pixels = self.out_height * self.out_width;
         let in_pixels = self.height * self.width;
         let out_len = self.batch * self.out_channels * out_pixels;
@@ -202,6 +230,9 @@ impl ConvGeometry {
             let image = &input[b * self.channels * in_pixels..(b + 1) * self.channels * in_pixels];
             if self.is_pointwise() {
                 self.gemm_pointwise(weight, image, out_image);
+                if relu {
+                    out_image.par_chunks_mut(out_pixels).for_each(relu_in_place);
+                }
                 continue;
             }
             // Row tiles run in parallel, each with its own im2col buffer and a single-threaded
@@ -234,6 +265,20 @@ impl ConvGeometry {
                             gemm::Parallelism::None,
                         )
                     };
+                    if relu {
+                        for c in 0..self.out_channels {
+                            let start = c * out_pixels + y0 * self.out_width;
+                            // SAFETY: the same range of channel c that this tile's gemm just
+                            // wrote, which no other tile touches.
+                            let tile = unsafe {
+                                std::slice::from_raw_parts_mut(
+                                    out_ptr.get().add(start),
+                                    tile_pixels,
+                                )
+                            };
+                            relu_in_place(tile);
+                        }
+                    }
                 });
         }
         out

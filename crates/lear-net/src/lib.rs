@@ -26,8 +26,8 @@
 //! which the unit tests compare them with):
 //! - Flex (`flex` feature): `flex_conv` (tiled im2col + gemm convolution), `flex_gru` (the fused
 //!   SepConvGRU pass), `flex_lookup` (the correlation lookup, bit-identical), `flex_upsample`
-//!   (convex upsampling); [`norm_act`] (norm + ReLU, residual + ReLU in one pass).
-//! - LibTorch (`tch` feature): `tch_lookup` (native grid sampling, as the official code),
+//!   (convex upsampling), [`conv::forward_relu`] (ReLU on each output tile); [`norm_act`] (norm + ReLU, residual + ReLU in one pass).
+//! - LibTorch (`tch` feature): `tch_conv` (convolution + in-place ReLU), `tch_lookup` (native grid sampling, as the official code),
 //!   `tch_gru` (in-place gate arithmetic); [`norm_act`] (LibTorch's fused norm kernels).
 #![warn(missing_docs)]
 // The backend fast paths return `Err(input)` to hand the untouched input tensor back to the
@@ -56,6 +56,8 @@ pub mod import;
 pub mod lear;
 pub mod norm_act;
 pub mod sampling;
+#[cfg(feature = "tch")]
+mod tch_conv;
 #[cfg(feature = "tch")]
 mod tch_gru;
 #[cfg(feature = "tch")]

@@ -9,38 +9,10 @@
 //! take the tensor formulation in `update`.
 #![allow(deprecated)] // burn-tch is deprecated in burn 0.22 but is our LibTorch (GPU) path
 
-use burn::backend::LibTorch;
-use burn::backend::libtorch::TchTensor;
-use burn::nn::PaddingConfig2d;
 use burn::nn::conv::Conv2d;
 use burn::tensor::Tensor;
 
-/// The LibTorch tensor behind a plain (non-autodiff) burn tensor.
-fn tch_of<const D: usize>(t: &Tensor<D>) -> Option<tch::Tensor> {
-    if t.device().is_autodiff() {
-        return None;
-    }
-    t.clone()
-        .try_into_primitive::<LibTorch>()
-        .ok()
-        .map(|p| p.tensor)
-}
-
-/// Symmetric padding (rows, cols) and stride of `conv`, if LibTorch's conv2d can express it.
-fn geometry(conv: &Conv2d) -> Option<([i64; 2], [i64; 2])> {
-    let (top, left, bottom, right) = match conv.padding {
-        PaddingConfig2d::Explicit(top, left, bottom, right) => (top, left, bottom, right),
-        PaddingConfig2d::Valid => (0, 0, 0, 0),
-        PaddingConfig2d::Same => return None,
-    };
-    if top != bottom || left != right || conv.groups != 1 || conv.dilation != [1, 1] {
-        return None;
-    }
-    Some((
-        [top as i64, left as i64],
-        [conv.stride[0] as i64, conv.stride[1] as i64],
-    ))
-}
+use crate::tch_conv::{from_tch, geometry, parameters, tch_of};
 
 /// One GRU pass `h ← (1 − z)·h + z·q` with z = σ(convz[h, x]), r = σ(convr[h, x]),
 /// q = tanh(convq[r·h, x]); `None` when the tensors are not plain LibTorch tensors or a
@@ -57,13 +29,8 @@ pub(crate) fn gru_pass(
     if geometry(convr)? != gates_geometry {
         return None;
     }
-    let weight = |c: &Conv2d| tch_of(&c.weight.val());
-    let bias = |c: &Conv2d| match &c.bias {
-        Some(b) => tch_of(&b.val()).map(Some),
-        None => Some(None),
-    };
-    let (wz, wr, wq) = (weight(convz)?, weight(convr)?, weight(convq)?);
-    let (bz, br, bq) = (bias(convz)?, bias(convr)?, bias(convq)?);
+    let ((wz, bz), (wr, br), (wq, bq)) =
+        (parameters(convz)?, parameters(convr)?, parameters(convq)?);
     let stacked_bias = match (bz, br) {
         (Some(bz), Some(br)) => Some(tch::Tensor::cat(&[bz, br], 0)),
         (None, None) => None,
@@ -90,5 +57,5 @@ pub(crate) fn gru_pass(
     let mut q = q.g_sub_(&th);
     let mut q = q.g_mul_(&z);
     let out = q.g_add_(&th);
-    Some(Tensor::from_primitive::<LibTorch>(TchTensor::new(out)))
+    Some(from_tch(out))
 }

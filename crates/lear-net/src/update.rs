@@ -7,7 +7,7 @@
 use burn::config::Config;
 use burn::module::Module;
 use burn::nn::conv::Conv2d;
-use burn::tensor::activation::{relu, sigmoid, tanh};
+use burn::tensor::activation::{sigmoid, tanh};
 use burn::tensor::{Device, Tensor};
 
 use crate::config::NetConfig;
@@ -146,15 +146,9 @@ impl BasicMotionEncoder {
 
     /// `flow` [N, 2, H, W] (1/8 px), `corr` [N, corr channels, H, W] → [N, motion_dim, H, W].
     pub fn forward(&self, flow: Tensor<4>, corr: Tensor<4>) -> Tensor<4> {
-        let cor = relu(conv::forward(
-            &self.convc2,
-            relu(conv::forward(&self.convc1, corr)),
-        ));
-        let flo = relu(conv::forward(
-            &self.convf2,
-            relu(conv::forward(&self.convf1, flow.clone())),
-        ));
-        let out = relu(conv::forward(&self.conv, Tensor::cat(vec![cor, flo], 1)));
+        let cor = conv::forward_relu(&self.convc2, conv::forward_relu(&self.convc1, corr));
+        let flo = conv::forward_relu(&self.convf2, conv::forward_relu(&self.convf1, flow.clone()));
+        let out = conv::forward_relu(&self.conv, Tensor::cat(vec![cor, flo], 1));
         Tensor::cat(vec![out, flow], 1)
     }
 }
@@ -179,7 +173,7 @@ impl FlowHead {
 
     /// [N, input, H, W] → [N, 2, H, W].
     pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
-        conv::forward(&self.conv2, relu(conv::forward(&self.conv1, x)))
+        conv::forward(&self.conv2, conv::forward_relu(&self.conv1, x))
     }
 }
 
@@ -280,7 +274,7 @@ impl BasicUpdateBlock {
 
     /// The mask head on the new hidden state `net`: 0.25 · mask [N, 576, H, W].
     pub fn up_mask(&self, net: Tensor<4>) -> Tensor<4> {
-        conv::forward(&self.mask.conv2, relu(conv::forward(&self.mask.conv1, net))) * 0.25
+        conv::forward(&self.mask.conv2, conv::forward_relu(&self.mask.conv1, net)) * 0.25
     }
 }
 
