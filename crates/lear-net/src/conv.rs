@@ -127,34 +127,18 @@ pub fn forward_stacked(convs: &[&Conv2d], x: Tensor<4>) -> Vec<Tensor<4>> {
         )
     });
     #[cfg(feature = "flex")]
-    let x = crate::flex_conv::try_conv2d_with(first, weight.clone(), bias.clone(), x);
-    #[cfg(feature = "flex")]
-    let y = match x {
-        Ok(y) => y,
-        Err(x) => conv2d_op(
-            x,
-            weight,
-            bias,
-            ConvOptions::new_with_padding(
-                first.stride,
-                [(top, bottom), (left, right)],
-                first.dilation,
-                first.groups,
-            ),
-        ),
-    };
+    let attempt = crate::flex_conv::try_conv2d_with(first, weight.clone(), bias.clone(), x);
     #[cfg(not(feature = "flex"))]
-    let y = conv2d_op(
-        x,
-        weight,
-        bias,
-        ConvOptions::new_with_padding(
+    let attempt: Result<Tensor<4>, Tensor<4>> = Err(x);
+    let y = attempt.unwrap_or_else(|x| {
+        let options = ConvOptions::new_with_padding(
             first.stride,
             [(top, bottom), (left, right)],
             first.dilation,
             first.groups,
-        ),
-    );
+        );
+        conv2d_op(x, weight, bias, options)
+    });
     let [b, _, h, w] = y.dims();
     let mut start = 0;
     widths

@@ -18,9 +18,10 @@
 
 use burn::nn::PaddingConfig2d;
 use burn::nn::conv::Conv2d;
-use burn::tensor::{DType, Tensor, TensorData};
-use burn_flex::{Flex, FlexTensor};
+use burn::tensor::Tensor;
 use rayon::prelude::*;
+
+use crate::flex_tensor::{contiguous_f32, fill_planes, from_vec, plain};
 
 /// Upper bound on one im2col tile, in f32 elements (1 MiB): one tile per worker stays in L2
 /// between its im2col and its gemm; a tile is at least one output row.
@@ -80,17 +81,17 @@ fn try_conv2d_full(
     x: Tensor<4>,
     relu: bool,
 ) -> Result<Tensor<4>, Tensor<4>> {
-    if conv.groups != 1 || conv.dilation != [1, 1] || x.dtype() != DType::F32 {
+    if conv.groups != 1 || conv.dilation != [1, 1] {
         return Err(x);
     }
     let out_channels = weight.dims()[0];
-    let Ok(weight) = weight.try_into_primitive::<Flex>() else {
+    let Some(weight) = plain(&weight) else {
         return Err(x);
     };
     let bias = match bias {
-        Some(bias) => match bias.try_into_primitive::<Flex>() {
-            Ok(bias) => Some(bias),
-            Err(_) => return Err(x),
+        Some(bias) => match plain(&bias) {
+            Some(bias) => Some(bias),
+            None => return Err(x),
         },
         None => None,
     };
@@ -103,9 +104,8 @@ fn try_conv2d_full(
     if height + top + bottom < conv.kernel_size[0] || width + left + right < conv.kernel_size[1] {
         return Err(x); // burn reports the error
     }
-    let input = match x.clone().try_into_primitive::<Flex>() {
-        Ok(input) => input,
-        Err(_) => return Err(x),
+    let Some(input) = plain(&x) else {
+        return Err(x);
     };
     let geometry = ConvGeometry {
         batch,
@@ -130,45 +130,7 @@ fn try_conv2d_full(
         geometry.out_height,
         geometry.out_width,
     ];
-    Ok(Tensor::from_primitive::<Flex>(FlexTensor::from_data(
-        TensorData::new(out, shape),
-    )))
-}
-
-/// The tensor's elements in row-major order (copied only when the layout is not plain).
-pub(crate) fn contiguous_f32(tensor: &FlexTensor) -> std::borrow::Cow<'_, [f32]> {
-    match tensor.layout().contiguous_offsets() {
-        Some((start, end)) => std::borrow::Cow::Borrowed(&tensor.storage::<f32>()[start..end]),
-        None => {
-            let plain = tensor.to_contiguous();
-            let (start, end) = plain.layout().contiguous_offsets().unwrap_or((0, 0));
-            std::borrow::Cow::Owned(plain.storage::<f32>()[start..end].to_vec())
-        }
-    }
-}
-
-/// A new buffer of `len` elements written plane by plane in parallel: `write(p, out_plane)`
-/// must initialise every element of plane `p` (`len` must be a multiple of `plane`). One write
-/// pass and no zero-fill first: at these activation sizes the zero-fill of a fresh buffer is a
-/// pass of its own.
-pub(crate) fn fill_planes(
-    len: usize,
-    plane: usize,
-    write: impl Fn(usize, &mut [std::mem::MaybeUninit<f32>]) + Sync,
-) -> Vec<f32> {
-    assert!(
-        plane > 0 && len.is_multiple_of(plane),
-        "fill_planes: {len} elements are not whole planes of {plane}"
-    );
-    let mut out = Vec::with_capacity(len);
-    out.spare_capacity_mut()[..len]
-        .par_chunks_mut(plane)
-        .enumerate()
-        .for_each(|(p, dst)| write(p, dst));
-    // SAFETY: the chunks cover the first `len` elements and `write` initialises every element of
-    // its chunk (its contract: every caller writes one value per element).
-    unsafe { out.set_len(len) };
-    out
+    Ok(from_vec(out, shape))
 }
 
 /// `x ← max(x, 0)`.

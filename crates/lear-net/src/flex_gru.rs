@@ -11,10 +11,10 @@
 //! Autodiff tensors (training) and other backends take the tensor formulation in `update`.
 
 use burn::nn::conv::Conv2d;
-use burn::tensor::{DType, Tensor, TensorData};
-use burn_flex::{Flex, FlexTensor};
+use burn::tensor::Tensor;
 
-use crate::flex_conv::{contiguous_f32, fill_planes, try_conv2d, try_conv2d_with};
+use crate::flex_conv::{try_conv2d, try_conv2d_with};
+use crate::flex_tensor::{contiguous_f32, fill_planes, from_vec, plain};
 
 /// burn-flex's sigmoid: 1/(1 + e^−x) for x ≥ 0, e^x/(1 + e^x) below (no overflow either side).
 #[inline]
@@ -25,18 +25,6 @@ fn sigmoid(x: f32) -> f32 {
         let e = x.exp();
         e / (1.0 + e)
     }
-}
-
-/// The Flex primitive of a plain f32 tensor, or `None` for any other tensor.
-fn plain(t: &Tensor<4>) -> Option<FlexTensor> {
-    if t.dtype() != DType::F32 || t.device().is_autodiff() {
-        return None;
-    }
-    t.clone().try_into_primitive::<Flex>().ok()
-}
-
-fn tensor(data: Vec<f32>, shape: [usize; 4]) -> Tensor<4> {
-    Tensor::from_primitive::<Flex>(FlexTensor::from_data(TensorData::new(data, shape)))
 }
 
 /// Writes plane (sample b, channel c < hidden) of a `[first, x]` concatenation.
@@ -83,8 +71,13 @@ pub(crate) fn gru_pass(
         (None, None) => None,
         _ => return None,
     };
-    let gates =
-        try_conv2d_with(convz, weight, bias, tensor(hx, [batch, cat, height, width])).ok()?;
+    let gates = try_conv2d_with(
+        convz,
+        weight,
+        bias,
+        from_vec(hx, [batch, cat, height, width]),
+    )
+    .ok()?;
     let gates_prim = plain(&gates)?;
     let gates = contiguous_f32(&gates_prim); // [B, 2·hidden, H, W]: z planes, then r planes
     let gate = |b: usize, c: usize| &gates[(b * 2 * hidden + c) * plane..][..plane];
@@ -97,7 +90,7 @@ pub(crate) fn gru_pass(
             d.write(sigmoid(r) * hv);
         }
     });
-    let q = try_conv2d(convq, tensor(rhx, [batch, cat, height, width])).ok()?;
+    let q = try_conv2d(convq, from_vec(rhx, [batch, cat, height, width])).ok()?;
     let q_prim = plain(&q)?;
     let q = contiguous_f32(&q_prim);
     let out = fill_planes(batch * hidden * plane, plane, |p, dst| {
@@ -112,5 +105,5 @@ pub(crate) fn gru_pass(
             d.write(hv + sigmoid(z) * (q.tanh() - hv));
         }
     });
-    Some(tensor(out, [batch, hidden, height, width]))
+    Some(from_vec(out, [batch, hidden, height, width]))
 }

@@ -9,11 +9,10 @@
 //! result to NCHW; at EVLoc's 1/8 grid that was ~4 % of a forward on Flex. Autodiff tensors
 //! (training) and other backends keep the tensor formulation and its backward.
 
-use burn::tensor::{DType, Tensor, TensorData};
-use burn_flex::{Flex, FlexTensor};
+use burn::tensor::Tensor;
 use rayon::prelude::*;
 
-use crate::flex_conv::{contiguous_f32, fill_planes};
+use crate::flex_tensor::{contiguous_f32, fill_planes, from_vec, plain};
 
 /// The pyramid's layout, as [`CorrPyramid`](crate::CorrPyramid) stores it.
 pub(crate) struct PyramidLayout<'a> {
@@ -36,13 +35,7 @@ pub(crate) fn lookup(
     coords: Tensor<4>,
     radius: usize,
 ) -> Result<Tensor<4>, Tensor<4>> {
-    if coords.dtype() != DType::F32 || flat.dtype() != DType::F32 || coords.device().is_autodiff() {
-        return Err(coords);
-    }
-    let (Ok(flat), Ok(coords_prim)) = (
-        flat.clone().try_into_primitive::<Flex>(),
-        coords.clone().try_into_primitive::<Flex>(),
-    ) else {
+    let (Some(flat), Some(coords_prim)) = (plain(flat), plain(&coords)) else {
         return Err(coords);
     };
     let flat = contiguous_f32(&flat);
@@ -118,6 +111,5 @@ pub(crate) fn lookup(
             d.write(src[pixel * channels + c]);
         }
     });
-    let data = TensorData::new(out, [batch, channels, height, width]);
-    Ok(Tensor::from_primitive::<Flex>(FlexTensor::from_data(data)))
+    Ok(from_vec(out, [batch, channels, height, width]))
 }

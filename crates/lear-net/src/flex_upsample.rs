@@ -7,20 +7,14 @@
 //! mode upsamples every iteration, and that was ~4.5 % of its Flex forward. Autodiff tensors
 //! (training) and other backends keep the tensor formulation in `upsample`.
 
-use burn::tensor::{DType, Tensor, TensorData};
-use burn_flex::{Flex, FlexTensor};
+use burn::tensor::Tensor;
 use rayon::prelude::*;
 
-use crate::flex_conv::{contiguous_f32, fill_planes};
+use crate::flex_tensor::{contiguous_f32, fill_planes, from_vec, plain};
 
 /// `convex_upsample(flow, mask)` on plain f32 Flex tensors, `None` for any other tensors or
 /// shapes (the caller runs the tensor formulation, which reports shape errors).
 pub(crate) fn convex_upsample(flow: &Tensor<4>, mask: &Tensor<4>) -> Option<Tensor<4>> {
-    let plain = |t: &Tensor<4>| {
-        (t.dtype() == DType::F32 && !t.device().is_autodiff())
-            .then(|| t.clone().try_into_primitive::<Flex>().ok())
-            .flatten()
-    };
     let [n, channels, h, w] = flow.dims();
     if channels != 2 || mask.dims() != [n, 576, h, w] || h == 0 || w == 0 {
         return None;
@@ -76,6 +70,5 @@ pub(crate) fn convex_upsample(flow: &Tensor<4>, mask: &Tensor<4>) -> Option<Tens
             }
         }
     });
-    let data = TensorData::new(out, [n, 2, 8 * h, 8 * w]);
-    Some(Tensor::from_primitive::<Flex>(FlexTensor::from_data(data)))
+    Some(from_vec(out, [n, 2, 8 * h, 8 * w]))
 }

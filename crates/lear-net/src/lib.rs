@@ -26,9 +26,9 @@
 //! which the unit tests compare them with):
 //! - Flex (`flex` feature): `flex_conv` (tiled im2col + gemm convolution), `flex_gru` (the fused
 //!   SepConvGRU pass), `flex_lookup` (the correlation lookup, bit-identical), `flex_upsample`
-//!   (convex upsampling), [`conv::forward_relu`] (ReLU on each output tile); [`norm_act`] (norm + ReLU, residual + ReLU in one pass).
+//!   (convex upsampling), all on `flex_tensor`'s plain-tensor helpers, [`conv::forward_relu`] (ReLU on each output tile); [`norm_act`] (norm + ReLU, residual + ReLU in one pass).
 //! - LibTorch (`tch` feature): `tch_conv` (convolution + in-place ReLU), `tch_lookup` (native grid sampling, as the official code),
-//!   `tch_gru` (in-place gate arithmetic); [`norm_act`] (LibTorch's fused norm kernels).
+//!   `tch_gru` (in-place gate arithmetic), on `tch_tensor`'s helpers; [`norm_act`] (LibTorch's fused norm kernels).
 #![warn(missing_docs)]
 // The backend fast paths return `Err(input)` to hand the untouched input tensor back to the
 // generic path; boxing it would cost an allocation on every call of the hot path.
@@ -49,6 +49,8 @@ mod flex_gru;
 #[cfg(feature = "flex")]
 mod flex_lookup;
 #[cfg(feature = "flex")]
+mod flex_tensor;
+#[cfg(feature = "flex")]
 mod flex_upsample;
 pub mod formula;
 pub mod fusion;
@@ -62,6 +64,8 @@ mod tch_conv;
 mod tch_gru;
 #[cfg(feature = "tch")]
 mod tch_lookup;
+#[cfg(feature = "tch")]
+mod tch_tensor;
 pub mod update;
 pub mod upsample;
 pub mod warp;

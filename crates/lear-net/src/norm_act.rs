@@ -87,14 +87,15 @@ impl<'a> FastNorm<'a> {
 mod flex {
     use super::FastNorm;
     use burn::nn::norm::Normalization;
-    use burn::tensor::{DType, Tensor, TensorData};
-    use burn_flex::{Flex, FlexTensor};
+    use burn::tensor::Tensor;
+
+    use crate::flex_tensor::{contiguous_f32, fill_planes, from_vec, plain};
     /// The Flex fast path, or `Err(x)` when it does not apply.
     pub(super) fn norm_relu(norm: &Normalization, x: Tensor<4>) -> Result<Tensor<4>, Tensor<4>> {
-        if x.dtype() != DType::F32 || x.device().is_autodiff() {
-            return Err(x);
-        }
         let Some(fast) = FastNorm::of(norm) else {
+            return Err(x);
+        };
+        let Some(input) = plain(&x) else {
             return Err(x);
         };
         let [batch, channels, height, width] = x.dims();
@@ -123,16 +124,12 @@ mod flex {
             }
             _ => None,
         };
-        let input = match x.clone().try_into_primitive::<Flex>() {
-            Ok(input) => input,
-            Err(_) => return Err(x),
-        };
-        let input = crate::flex_conv::contiguous_f32(&input);
+        let input = contiguous_f32(&input);
         let plane = height * width;
         if plane == 0 {
             return Err(x);
         }
-        let out = crate::flex_conv::fill_planes(input.len(), plane, |p, dst| {
+        let out = fill_planes(input.len(), plane, |p, dst| {
             let src = &input[p * plane..(p + 1) * plane];
             let (scale, shift) = match (&fast, &batch_affine) {
                 (FastNorm::Instance { epsilon }, _) => instance_affine(src, *epsilon),
@@ -143,8 +140,7 @@ mod flex {
                 d.write((s * scale + shift).max(0.0));
             }
         });
-        let data = TensorData::new(out, [batch, channels, height, width]);
-        Ok(Tensor::from_primitive::<Flex>(FlexTensor::from_data(data)))
+        Ok(from_vec(out, [batch, channels, height, width]))
     }
 
     /// The Flex `ReLU(a + b)`, or `Err((a, b))` when it does not apply.
@@ -153,34 +149,25 @@ mod flex {
         a: Tensor<4>,
         b: Tensor<4>,
     ) -> Result<Tensor<4>, (Tensor<4>, Tensor<4>)> {
-        let plain = |t: &Tensor<4>| t.dtype() == DType::F32 && !t.device().is_autodiff();
-        if !plain(&a) || !plain(&b) || a.dims() != b.dims() {
+        if a.dims() != b.dims() {
             return Err((a, b));
         }
-        let (Ok(pa), Ok(pb)) = (
-            a.clone().try_into_primitive::<Flex>(),
-            b.clone().try_into_primitive::<Flex>(),
-        ) else {
+        let (Some(pa), Some(pb)) = (plain(&a), plain(&b)) else {
             return Err((a, b));
         };
         let shape = a.dims();
         let plane = (shape[2] * shape[3]).max(1);
-        let (xa, xb) = (
-            crate::flex_conv::contiguous_f32(&pa),
-            crate::flex_conv::contiguous_f32(&pb),
-        );
+        let (xa, xb) = (contiguous_f32(&pa), contiguous_f32(&pb));
         if xa.len() % plane != 0 || xa.is_empty() {
             return Err((a, b));
         }
-        let out = crate::flex_conv::fill_planes(xa.len(), plane, |p, dst| {
+        let out = fill_planes(xa.len(), plane, |p, dst| {
             let (sa, sb) = (&xa[p * plane..][..plane], &xb[p * plane..][..plane]);
             for ((d, &u), &v) in dst.iter_mut().zip(sa).zip(sb) {
                 d.write((u + v).max(0.0));
             }
         });
-        Ok(Tensor::from_primitive::<Flex>(FlexTensor::from_data(
-            TensorData::new(out, shape),
-        )))
+        Ok(from_vec(out, shape))
     }
 
     /// (1/σ, −μ/σ) of one instance-norm plane, σ = √(biased variance + ε), statistics in f64.
@@ -201,10 +188,10 @@ mod flex {
 #[allow(deprecated)] // burn-tch is deprecated in burn 0.22 but is our LibTorch (GPU) path
 mod libtorch {
     use super::FastNorm;
-    use burn::backend::LibTorch;
-    use burn::backend::libtorch::TchTensor;
     use burn::nn::norm::Normalization;
     use burn::tensor::Tensor;
+
+    use crate::tch_tensor::{from_tch, tch_of};
 
     /// The LibTorch `ReLU(a + b)` (ReLU in place on the fresh sum), or `Err((a, b))`.
     #[allow(clippy::type_complexity)]
@@ -212,29 +199,22 @@ mod libtorch {
         a: Tensor<4>,
         b: Tensor<4>,
     ) -> Result<Tensor<4>, (Tensor<4>, Tensor<4>)> {
-        if a.device().is_autodiff() || a.dims() != b.dims() {
+        if a.dims() != b.dims() {
             return Err((a, b));
         }
-        let (Ok(ta), Ok(tb)) = (
-            a.clone().try_into_primitive::<LibTorch>(),
-            b.clone().try_into_primitive::<LibTorch>(),
-        ) else {
+        let (Some(ta), Some(tb)) = (tch_of(&a), tch_of(&b)) else {
             return Err((a, b));
         };
-        let mut sum = &ta.tensor + &tb.tensor;
-        let y = sum.relu_();
-        Ok(Tensor::from_primitive::<LibTorch>(TchTensor::new(y)))
+        let mut sum = &ta + &tb;
+        Ok(from_tch(sum.relu_()))
     }
 
     /// The LibTorch fast path, or `Err(x)` when it does not apply.
     pub(super) fn norm_relu(norm: &Normalization, x: Tensor<4>) -> Result<Tensor<4>, Tensor<4>> {
-        if x.device().is_autodiff() {
-            return Err(x);
-        }
         let Some(fast) = FastNorm::of(norm) else {
             return Err(x);
         };
-        let param = |t: Tensor<1>| t.try_into_primitive::<LibTorch>().ok().map(|p| p.tensor);
+        let param = |t: Tensor<1>| tch_of(&t);
         let batch = match fast {
             FastNorm::Batch(bn) => {
                 match (
@@ -249,9 +229,8 @@ mod libtorch {
             }
             _ => None,
         };
-        let input = match x.clone().try_into_primitive::<LibTorch>() {
-            Ok(input) => input.tensor,
-            Err(_) => return Err(x),
+        let Some(input) = tch_of(&x) else {
+            return Err(x);
         };
         let y = match (&fast, batch) {
             (FastNorm::Instance { epsilon }, _) => tch::Tensor::instance_norm(
@@ -283,7 +262,7 @@ mod libtorch {
             let mut y = y;
             y.relu_()
         };
-        Ok(Tensor::from_primitive::<LibTorch>(TchTensor::new(y)))
+        Ok(from_tch(y))
     }
 }
 

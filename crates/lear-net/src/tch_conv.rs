@@ -1,33 +1,16 @@
-//! Convolution + ReLU on LibTorch tensors (inference), and the helpers the LibTorch fast paths
-//! share: the LibTorch tensor behind a burn tensor, a burn `Conv2d`'s geometry in LibTorch's
-//! terms.
+//! Convolution + ReLU on LibTorch tensors (inference), and a burn `Conv2d`'s geometry and
+//! parameters in LibTorch's terms (shared with `tch_gru`).
 //!
 //! Why it exists: through burn a ReLU after a convolution allocates and writes a second
 //! full-size tensor (38 MB per activation in LEAR's full-resolution VGG trunk); here it runs in
 //! place on the convolution's fresh output.
 #![allow(deprecated)] // burn-tch is deprecated in burn 0.22 but is our LibTorch (GPU) path
 
-use burn::backend::LibTorch;
-use burn::backend::libtorch::TchTensor;
 use burn::nn::PaddingConfig2d;
 use burn::nn::conv::Conv2d;
 use burn::tensor::Tensor;
 
-/// The LibTorch tensor behind a plain (non-autodiff) burn tensor.
-pub(crate) fn tch_of<const D: usize>(t: &Tensor<D>) -> Option<tch::Tensor> {
-    if t.device().is_autodiff() {
-        return None;
-    }
-    t.clone()
-        .try_into_primitive::<LibTorch>()
-        .ok()
-        .map(|p| p.tensor)
-}
-
-/// A burn tensor around a LibTorch tensor.
-pub(crate) fn from_tch<const D: usize>(t: tch::Tensor) -> Tensor<D> {
-    Tensor::from_primitive::<LibTorch>(TchTensor::new(t))
-}
+use crate::tch_tensor::{from_tch, tch_of};
 
 /// Symmetric padding (rows, cols) and stride of `conv`, if LibTorch's conv2d can express it
 /// (ungrouped, undilated, explicit symmetric or no padding).

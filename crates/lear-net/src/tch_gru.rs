@@ -12,7 +12,8 @@
 use burn::nn::conv::Conv2d;
 use burn::tensor::Tensor;
 
-use crate::tch_conv::{from_tch, geometry, parameters, tch_of};
+use crate::tch_conv::{geometry, parameters};
+use crate::tch_tensor::{from_tch, tch_of};
 
 /// One GRU pass `h ← (1 − z)·h + z·q` with z = σ(convz[h, x]), r = σ(convr[h, x]),
 /// q = tanh(convq[r·h, x]); `None` when the tensors are not plain LibTorch tensors or a

@@ -9,9 +9,9 @@
 //! formulation and its backward.
 #![allow(deprecated)] // burn-tch is deprecated in burn 0.22 but is our LibTorch (GPU) path
 
-use burn::backend::LibTorch;
-use burn::backend::libtorch::TchTensor;
 use burn::tensor::Tensor;
+
+use crate::tch_tensor::{from_tch, tch_of};
 
 /// The lookup of `coords` [B, 2, H, W] (x, y in 1/8 pixels) in the per-level correlation
 /// matrices `levels[l]` [B·H·W, H_l·W_l] of sizes `sizes`, radius `radius`:
@@ -24,22 +24,14 @@ pub(crate) fn lookup(
     coords: Tensor<4>,
     radius: usize,
 ) -> Result<Tensor<4>, Tensor<4>> {
-    if coords.device().is_autodiff() {
-        return Err(coords);
-    }
-    let Ok(xy) = coords.clone().try_into_primitive::<LibTorch>() else {
+    let Some(xy) = tch_of(&coords) else {
         return Err(coords);
     };
-    let mut tch_levels = Vec::with_capacity(levels.len());
-    for level in levels {
-        match level.clone().try_into_primitive::<LibTorch>() {
-            Ok(level) => tch_levels.push(level.tensor),
-            Err(_) => return Err(coords),
-        }
-    }
+    let Some(tch_levels) = levels.iter().map(tch_of).collect::<Option<Vec<_>>>() else {
+        return Err(coords);
+    };
     let [b, h, w] = grid;
     let (n, win) = ((b * h * w) as i64, (2 * radius + 1) as i64);
-    let xy = xy.tensor;
     let centres = xy.permute([0, 2, 3, 1]).reshape([n, 1, 1, 2]);
     // delta[i, j] = (d[i], d[j]) as (x, y): the outer index i is the x offset (RAFT's order).
     let d = tch::Tensor::arange_start(
@@ -67,5 +59,5 @@ pub(crate) fn lookup(
         .view([b as i64, h as i64, w as i64, channels])
         .permute([0, 3, 1, 2])
         .contiguous();
-    Ok(Tensor::from_primitive::<LibTorch>(TchTensor::new(out)))
+    Ok(from_tch(out))
 }
