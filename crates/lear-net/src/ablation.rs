@@ -16,7 +16,6 @@
 //! with EVLoc's key mapping.
 
 use burn::module::Module;
-use burn::tensor::activation::{relu, tanh};
 use burn::tensor::{Device, Tensor};
 
 use crate::config::NetConfig;
@@ -152,10 +151,8 @@ impl BackboneEdge {
         let cnet_out = self.cnet.forward(image1);
 
         // The RAFT loop of EVLoc (§2.2).
-        let [b, cc, h8, w8] = cnet_out.dims();
-        let hidden = self.config.hidden_dim;
-        let mut net = tanh(cnet_out.clone().slice([0..b, 0..hidden, 0..h8, 0..w8]));
-        let inp = relu(cnet_out.slice([0..b, hidden..cc, 0..h8, 0..w8]));
+        let [b, _, h8, w8] = cnet_out.dims();
+        let (mut net, inp) = crate::evloc::split_context(cnet_out, self.config.hidden_dim);
         let pyramid = CorrPyramid::new(f_d.clone(), f_ev, self.config.corr_levels);
         let coords0 = coords_grid(b, h8, w8, &f_d.device());
         let mut coords1 = coords0.clone();

@@ -136,20 +136,8 @@ impl BackboneEvent {
     /// Builds the fixed part of the recurrence and the initial state (coords1 = coords0,
     /// net = tanh(first `hidden_dim` channels), inp = ReLU(the rest)).
     pub fn start(&self, encoded: &Encoded) -> (Recurrence, IterState) {
-        let [b, c, h, w] = encoded.cnet_out.dims();
-        let hidden = self.config.hidden_dim;
-        let net = tanh(
-            encoded
-                .cnet_out
-                .clone()
-                .slice([0..b, 0..hidden, 0..h, 0..w]),
-        );
-        let inp = relu(
-            encoded
-                .cnet_out
-                .clone()
-                .slice([0..b, hidden..c, 0..h, 0..w]),
-        );
+        let [b, _, h, w] = encoded.cnet_out.dims();
+        let (net, inp) = split_context(encoded.cnet_out.clone(), self.config.hidden_dim);
         let pyramid = CorrPyramid::new(
             encoded.f_d.clone(),
             encoded.f_ev.clone(),
@@ -242,6 +230,15 @@ impl BackboneEvent {
             flow_up_all,
         })
     }
+}
+
+/// RAFT's split of the context encoder's output (§2.2): the initial hidden state
+/// net = tanh(the first `hidden` channels) and the context input inp = ReLU(the rest).
+pub(crate) fn split_context(cnet_out: Tensor<4>, hidden: usize) -> (Tensor<4>, Tensor<4>) {
+    let [b, c, h, w] = cnet_out.dims();
+    let net = tanh(cnet_out.clone().slice([0..b, 0..hidden, 0..h, 0..w]));
+    let inp = relu(cnet_out.slice([0..b, hidden..c, 0..h, 0..w]));
+    (net, inp)
 }
 
 #[cfg(test)]

@@ -16,7 +16,7 @@ use std::path::Path;
 use burn::config::{Config, config_to_json};
 use burn::module::Module;
 use burn::nn::conv::Conv2d;
-use burn::tensor::activation::{relu, sigmoid, tanh};
+use burn::tensor::activation::sigmoid;
 use burn::tensor::{Device, Tensor};
 
 use crate::config::NetConfig;
@@ -276,20 +276,9 @@ impl BackboneEdgeFF {
     /// The fixed part of the recurrence and the initial state: coords1 = coords0, net = tanh
     /// and inp = ReLU of the context halves, h_ED / c_ED = the halves of the initial e4.
     pub fn start(&self, encoded: &LearEncoded) -> (LearRecurrence, LearState) {
-        let [b, c, h, w] = encoded.cnet_out.dims();
-        let hidden = self.config.net.hidden_dim;
-        let net = tanh(
-            encoded
-                .cnet_out
-                .clone()
-                .slice([0..b, 0..hidden, 0..h, 0..w]),
-        );
-        let inp = relu(
-            encoded
-                .cnet_out
-                .clone()
-                .slice([0..b, hidden..c, 0..h, 0..w]),
-        );
+        let [b, _, h, w] = encoded.cnet_out.dims();
+        let (net, inp) =
+            crate::evloc::split_context(encoded.cnet_out.clone(), self.config.net.hidden_dim);
         let pyramid = CorrPyramid::new(
             encoded.f_d.clone(),
             encoded.f_ev.clone(),
