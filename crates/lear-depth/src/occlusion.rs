@@ -13,13 +13,16 @@
 //!
 //! How it is computed (`kernel`): every pixel is back-projected once into a NaN-padded
 //! structure-of-arrays ray image ([`OcclusionScratch`]), then blocks of 8 or 16 neighbouring
-//! pixels of a row are decided together with explicit SIMD (pulp, runtime-dispatched).
+//! pixels of a row are decided together with explicit SIMD (pulp, runtime-dispatched). Before
+//! that, a depth bound (`bound`) proves most kept pixels kept from their nearest neighbours'
+//! depths alone, so their windows are not scanned; it never changes a decision.
 
 use lear_geom::PinholeCamera;
 use rayon::prelude::*;
 
 use crate::zbuffer::ZBuffer;
 
+mod bound;
 mod kernel;
 
 /// Parameters of the occlusion filter (`occlusion_kernel`, `occlusion_threshold`).
@@ -48,6 +51,7 @@ impl Default for OcclusionParams {
 #[derive(Clone, Debug, Default)]
 pub struct OcclusionScratch {
     rays: kernel::RayImage,
+    nearest: bound::NearestDepths,
 }
 
 /// Applies the occlusion filter to a z-buffer (§4.4) and returns the filtered copy: occluded
@@ -89,6 +93,7 @@ pub fn occlusion_filter_into(
 ) {
     filter_with(
         kernel::Backend::Best,
+        true,
         input,
         camera,
         params,
@@ -97,9 +102,11 @@ pub fn occlusion_filter_into(
     );
 }
 
-/// [`occlusion_filter_into`] on the given instruction set.
+/// [`occlusion_filter_into`] on the given instruction set, with or without the depth bound
+/// (where it applies: `bound::keep_ratio`).
 fn filter_with(
     backend: kernel::Backend,
+    use_bound: bool,
     input: &ZBuffer,
     camera: &PinholeCamera,
     params: &OcclusionParams,
@@ -112,6 +119,14 @@ fn filter_with(
         return;
     }
     scratch.rays.fill(&input.depth, camera, params.radius);
+    let ratio = bound::keep_ratio(camera, params).filter(|_| use_bound);
+    if let Some(ratio) = ratio {
+        let lanes = kernel::MAX_LANES;
+        scratch
+            .nearest
+            .fill(&input.depth, params.radius, lanes, ratio);
+    }
+    let nearest = ratio.map(|_| &scratch.nearest);
     let rays = &scratch.rays;
     output
         .depth
@@ -123,6 +138,7 @@ fn filter_with(
             kernel::filter_row(
                 backend,
                 rays,
+                nearest,
                 params,
                 row,
                 input.depth.row(row),

@@ -17,10 +17,11 @@ use pulp::{Simd, WithSimd};
 use rayon::prelude::*;
 
 use super::OcclusionParams;
+use super::bound::{NearestDepths, SAFE_DEPTH};
 use crate::image::{DepthImage, NO_POINT};
 
 /// The most f32 lanes of any pulp backend (AVX-512): the right padding a block may read.
-const MAX_LANES: usize = 16;
+pub(super) const MAX_LANES: usize = 16;
 
 /// Back-projection v = ((col − cx)·d/fx, (row − cy)·d/fy, d) of every pixel (§4.4 step 1), as
 /// three row-major planes with a border of `pad` NaN pixels above, below and left, and
@@ -98,11 +99,13 @@ pub(super) enum Backend {
 }
 
 /// Filters image row `row`: writes the input row (`depth_in`, `index_in`) to `depth_out`,
-/// `index_out`, with occluded pixels set to depth 0 and index [`NO_POINT`].
+/// `index_out`, with occluded pixels set to depth 0 and index [`NO_POINT`]. With `bound`
+/// (see `bound`), the pixels it proves kept are not scanned.
 #[allow(clippy::too_many_arguments)] // one row of three images, plus what to do with it
 pub(super) fn filter_row(
     backend: Backend,
     rays: &RayImage,
+    bound: Option<&NearestDepths>,
     params: &OcclusionParams,
     row: usize,
     depth_in: &[f32],
@@ -114,6 +117,7 @@ pub(super) fn filter_row(
     index_out.copy_from_slice(index_in);
     let kernel = RowKernel {
         rays,
+        bound,
         params,
         row,
         depth_in,
@@ -142,6 +146,7 @@ fn avx2(kernel: RowKernel<'_>) {
 
 struct RowKernel<'a> {
     rays: &'a RayImage,
+    bound: Option<&'a NearestDepths>,
     params: &'a OcclusionParams,
     row: usize,
     depth_in: &'a [f32],
@@ -156,6 +161,7 @@ impl WithSimd for RowKernel<'_> {
     fn with_simd<S: Simd>(self, simd: S) {
         let RowKernel {
             rays,
+            bound,
             params,
             row,
             depth_in,
@@ -200,6 +206,17 @@ impl WithSimd for RowKernel<'_> {
                 candidate
             } else {
                 simd.and_m32s(candidate, left_open)
+            };
+            let candidate = match bound {
+                Some(bound) => {
+                    let kept = surely_kept(simd, bound, params.radius, row, y0, &centre);
+                    let candidate = simd.and_m32s(candidate, simd.not_m32s(kept));
+                    if simd.first_true_m32s(candidate) == lanes {
+                        continue;
+                    }
+                    candidate
+                }
+                None => candidate,
             };
             let occluded = block(simd, rays, params, row, y0, candidate, left_open);
             let flags = simd.select_f32s(occluded, simd.splat_f32s(1.0), simd.splat_f32s(0.0));
@@ -286,6 +303,51 @@ fn block<S: Simd>(
     occluded
 }
 
+/// The lanes of block (row, y0 ..) that the depth bound proves kept (see `bound`): a centre
+/// depth d in (0, 10⁶] m and some quadrant whose nearest neighbour lies at K·d or beyond.
+/// `centre` holds the block's input depths (0 past the row's end).
+#[inline(always)]
+fn surely_kept<S: Simd>(
+    simd: S,
+    bound: &NearestDepths,
+    radius: usize,
+    row: usize,
+    y0: usize,
+    centre: &[f32; MAX_LANES],
+) -> S::m32s {
+    let d = load::<S>(centre, 0);
+    let boundable = simd.and_m32s(
+        simd.greater_than_f32s(d, simd.splat_f32s(0.0)),
+        simd.less_than_or_equal_f32s(d, simd.splat_f32s(SAFE_DEPTH)),
+    );
+    // The centre's own row, without the centre: columns y − r..y − 1 and y + 1..y + r.
+    let (near, own) = (bound.near(), bound.near_at(row, y0));
+    let mut own_left = simd.splat_f32s(f32::INFINITY);
+    let mut own_right = own_left;
+    for j in 1..=bound.pad() {
+        own_left = simd.min_f32s(own_left, load::<S>(near, own - j));
+        own_right = simd.min_f32s(own_right, load::<S>(near, own + j));
+    }
+    // Q1 up-left, Q2 down-left, Q3 up-right, Q4 down-right: rows row ∓ 1..r, whole half-rows.
+    let (mut q1, mut q2, mut q3, mut q4) = (own_left, own_left, own_right, own_right);
+    let (left, right) = (bound.left(), bound.right());
+    for k in 1..=radius.min(bound.height()) {
+        if k <= row {
+            let at = bound.at(row - k, y0);
+            q1 = simd.min_f32s(q1, load::<S>(left, at));
+            q3 = simd.min_f32s(q3, load::<S>(right, at));
+        }
+        if row + k < bound.height() {
+            let at = bound.at(row + k, y0);
+            q2 = simd.min_f32s(q2, load::<S>(left, at));
+            q4 = simd.min_f32s(q4, load::<S>(right, at));
+        }
+    }
+    let farthest = simd.max_f32s(simd.max_f32s(q1, q2), simd.max_f32s(q3, q4));
+    let reach = simd.mul_f32s(d, simd.splat_f32s(bound.ratio));
+    simd.and_m32s(boundable, simd.greater_than_or_equal_f32s(farthest, reach))
+}
+
 /// The centre pixels of a block: v (back-projected) and ŵ = −v/‖v‖, per lane.
 struct Centre<V> {
     v: [V; 3],
@@ -345,4 +407,42 @@ fn score<S: Simd>(simd: S, rays: &RayImage, centre: &Centre<S::f32s>, k: usize) 
 #[inline(always)]
 fn load<S: Simd>(plane: &[f32], k: usize) -> S::f32s {
     bytemuck::pod_read_unaligned(bytemuck::cast_slice(&plane[k..k + S::F32_LANES]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::image::DepthImage;
+
+    /// The bound's verdict on the centre of a 7×7 image, radius 2: `neighbour` depth at the
+    /// four diagonal corners of the window (one per quadrant), every other pixel empty.
+    fn centre_kept(centre: f32, corners: [f32; 4]) -> bool {
+        let mut depth = DepthImage::new(7, 7, 0.0);
+        depth[(3, 3)] = centre;
+        for (d, (row, col)) in corners.into_iter().zip([(1, 1), (5, 1), (1, 5), (5, 5)]) {
+            depth[(row, col)] = d;
+        }
+        let mut bound = NearestDepths::default();
+        bound.fill(&depth, 2, MAX_LANES, 1.1);
+        let mut block = [0f32; MAX_LANES];
+        block[..4].copy_from_slice(&depth.row(3)[3..7]);
+        let simd = pulp::Scalar::new();
+        let kept = surely_kept(simd, &bound, 2, 3, 3, &block);
+        simd.first_true_m32s(kept) == 0
+    }
+
+    #[test]
+    fn bound_proves_kept_only_with_a_far_quadrant() {
+        // Every quadrant has a nearer neighbour: the bound cannot tell.
+        assert!(!centre_kept(10.0, [5.0, 5.0, 5.0, 5.0]));
+        // One quadrant's only neighbour is at K·d or beyond: kept.
+        assert!(centre_kept(10.0, [5.0, 5.0, 5.0, 11.0]));
+        assert!(centre_kept(10.0, [11.0, 5.0, 5.0, 5.0]));
+        // Just short of K·d: not proven.
+        assert!(!centre_kept(10.0, [5.0, 5.0, 5.0, 10.9]));
+        // An empty quadrant is as good as a far one; an empty or implausible centre is never bounded.
+        assert!(centre_kept(10.0, [5.0, 0.0, 5.0, 5.0]));
+        assert!(!centre_kept(0.0, [20.0, 20.0, 20.0, 20.0]));
+        assert!(!centre_kept(2.0e6, [0.0, 0.0, 0.0, 0.0]));
+    }
 }

@@ -311,12 +311,13 @@ fn every_backend_matches_the_previous_implementation() {
     for (input, cam) in kernel_scenes() {
         for p in &params {
             let expected = previous_filter(&input, &cam, p);
-            for backend in [
-                kernel::Backend::Best,
-                kernel::Backend::Avx2,
-                kernel::Backend::Scalar,
+            for (backend, use_bound) in [
+                (kernel::Backend::Best, true),
+                (kernel::Backend::Best, false),
+                (kernel::Backend::Avx2, true),
+                (kernel::Backend::Scalar, true),
             ] {
-                filter_with(backend, &input, &cam, p, &mut scratch, &mut out);
+                filter_with(backend, use_bound, &input, &cam, p, &mut scratch, &mut out);
                 let diff: Vec<(usize, f32, f32, f32)> = (0..out.depth.data.len())
                     .filter(|&i| {
                         out.depth.data[i] != expected.depth.data[i]
@@ -334,7 +335,7 @@ fn every_backend_matches_the_previous_implementation() {
                     .collect();
                 assert!(
                     out == expected,
-                    "{backend:?}, {p:?}, {}x{} {diff:?}",
+                    "{backend:?}, bound {use_bound}, {p:?}, {}x{} {diff:?}",
                     input.width(),
                     input.height()
                 );
@@ -433,7 +434,7 @@ proptest! {
         let mut scratch = OcclusionScratch::default();
         for backend in [kernel::Backend::Avx2, kernel::Backend::Scalar] {
             let mut other = ZBuffer::empty(0, 0);
-            filter_with(backend, &input, &cam, &params, &mut scratch, &mut other);
+            filter_with(backend, true, &input, &cam, &params, &mut scratch, &mut other);
             prop_assert!(other == out, "{:?}", backend);
         }
         for x in 0..h {
@@ -449,5 +450,45 @@ proptest! {
                 }
             }
         }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+    /// The depth bound never changes a decision, on scenes built to sit at its edge: depths
+    /// clustered just below and above K·d of each other, focal lengths and radii across the
+    /// range where the bound applies, and thresholds down to the lowest it accepts.
+    #[test]
+    fn depth_bound_changes_no_decision(
+        f in 25.0f64..3000.0,
+        radius in 1usize..7,
+        tau in prop_oneof![Just(3.0f32), 2.8f32..3.5],
+        base in 0.5f32..50.0,
+        cells in proptest::collection::vec((0usize..4, -1.0f32..1.0), 24 * 14),
+    ) {
+        let (w, h) = (24usize, 14usize);
+        let cam = PinholeCamera::new(f, 1.1 * f, 11.3, 6.8, w, h);
+        let params = OcclusionParams { radius, threshold: tau };
+        let spread = radius as f64 * (1.0 / (f * f) + 1.0 / (1.21 * f * f)).sqrt();
+        let k = (1.0 + 3.0 * spread) as f32;
+        // Levels base, base·K^±1 and base·K^2, each jittered by ±2 % of the gap to the next.
+        let depth: Vec<f32> = cells
+            .iter()
+            .map(|&(level, jitter)| match level {
+                0 => 0.0,
+                l => base * k.powi(l as i32 - 2) * (1.0 + 0.02 * jitter * (k - 1.0)),
+            })
+            .collect();
+        let depth = DepthImage::from_vec(w, h, depth).expect("shape");
+        let index = IndexImage { width: w, height: h, data: (0..(w * h) as i32).collect() };
+        let input = ZBuffer { depth, index };
+        let mut scratch = OcclusionScratch::default();
+        let (mut with, mut without) = (ZBuffer::empty(0, 0), ZBuffer::empty(0, 0));
+        for backend in [kernel::Backend::Best, kernel::Backend::Scalar] {
+            filter_with(backend, true, &input, &cam, &params, &mut scratch, &mut with);
+            filter_with(backend, false, &input, &cam, &params, &mut scratch, &mut without);
+            prop_assert!(with == without, "{:?}", backend);
+        }
+        prop_assert!(with == previous_filter(&input, &cam, &params));
     }
 }
