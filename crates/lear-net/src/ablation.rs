@@ -156,21 +156,23 @@ impl BackboneEdge {
         let pyramid = CorrPyramid::new(f_d.clone(), f_ev, self.config.corr_levels);
         let coords0 = coords_grid(b, h8, w8, &f_d.device());
         let mut coords1 = coords0.clone();
+        let context = self.update_block.prepare(inp);
         let mut flow_up_all = Vec::new();
         let mut last = None;
         for _ in 0..iters {
             coords1 = coords1.detach();
             let corr = pyramid.lookup(coords1.clone(), self.config.corr_radius);
-            let update = self.update_block.forward(
+            let (new_net, delta_flow) = self.update_block.forward_flow_prepared(
                 net,
-                inp.clone(),
+                &context,
                 corr,
                 coords1.clone() - coords0.clone(),
             );
-            net = update.net;
-            coords1 = coords1 + update.delta_flow;
+            net = new_net;
+            let up_mask = self.update_block.up_mask(net.clone());
+            coords1 = coords1 + delta_flow;
             let flow8 = coords1.clone() - coords0.clone();
-            let flow_up = convex_upsample(flow8.clone(), update.up_mask);
+            let flow_up = convex_upsample(flow8.clone(), up_mask);
             if keep_all {
                 flow_up_all.push(flow_up.clone());
             }

@@ -5,8 +5,6 @@
 
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::{Initializer, PaddingConfig2d};
-use burn::tensor::module::conv2d as conv2d_op;
-use burn::tensor::ops::ConvOptions;
 use burn::tensor::{Device, Tensor};
 
 /// How a convolution is initialised.
@@ -90,67 +88,6 @@ pub fn forward_relu(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
     burn::tensor::activation::relu(conv.forward(x))
 }
 
-/// Several convolutions of the same input with the same kernel, stride and padding, run as one
-/// convolution whose output channels are theirs stacked (each output channel is computed exactly
-/// as alone). The SepConvGRU's update and reset gates read the same [h, x] (§2.4), so one larger
-/// product replaces two smaller ones. Differentiable: the stacked weight is a `cat` of theirs.
-///
-/// Panics if `convs` is empty or their geometries differ (a programming error, not input data).
-pub fn forward_stacked(convs: &[&Conv2d], x: Tensor<4>) -> Vec<Tensor<4>> {
-    let first = convs
-        .first()
-        .expect("forward_stacked needs at least one convolution");
-    assert!(
-        convs.iter().all(|c| c.kernel_size == first.kernel_size
-            && c.stride == first.stride
-            && c.dilation == first.dilation
-            && c.groups == first.groups
-            && c.padding == first.padding
-            && c.bias.is_some() == first.bias.is_some()),
-        "forward_stacked: the convolutions differ in geometry"
-    );
-    let (top, left, bottom, right) = match first.padding {
-        PaddingConfig2d::Explicit(top, left, bottom, right) => (top, left, bottom, right),
-        PaddingConfig2d::Valid => (0, 0, 0, 0),
-        // "Same" depends on the input size: not worth stacking, run them one by one.
-        PaddingConfig2d::Same => return convs.iter().map(|c| forward(c, x.clone())).collect(),
-    };
-    let widths: Vec<usize> = convs.iter().map(|c| c.weight.dims()[0]).collect();
-    let weight = Tensor::cat(convs.iter().map(|c| c.weight.val()).collect(), 0);
-    let bias = first.bias.as_ref().map(|_| {
-        Tensor::cat(
-            convs
-                .iter()
-                .filter_map(|c| c.bias.as_ref().map(|b| b.val()))
-                .collect(),
-            0,
-        )
-    });
-    #[cfg(feature = "flex")]
-    let attempt = crate::flex_conv::try_conv2d_with(first, weight.clone(), bias.clone(), x);
-    #[cfg(not(feature = "flex"))]
-    let attempt: Result<Tensor<4>, Tensor<4>> = Err(x);
-    let y = attempt.unwrap_or_else(|x| {
-        let options = ConvOptions::new_with_padding(
-            first.stride,
-            [(top, bottom), (left, right)],
-            first.dilation,
-            first.groups,
-        );
-        conv2d_op(x, weight, bias, options)
-    });
-    let [b, _, h, w] = y.dims();
-    let mut start = 0;
-    widths
-        .into_iter()
-        .map(|width| {
-            let part = y.clone().slice([0..b, start..start + width, 0..h, 0..w]);
-            start += width;
-            part
-        })
-        .collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -223,23 +160,6 @@ mod tests {
             let got = forward_relu(&conv, x);
             let diff = (got - expected).abs().max().into_scalar::<f32>();
             assert!(diff < 1e-4, "{kernel:?} stride {stride}: max |diff| {diff}");
-        }
-    }
-
-    #[test]
-    fn stacked_convolutions_equal_the_separate_ones() {
-        use burn::tensor::Distribution;
-        let device = crate::test_device();
-        let a = conv2d(6, 4, [1, 5], 1, [0, 2], ConvInit::PytorchDefault, &device);
-        let b = conv2d(6, 3, [1, 5], 1, [0, 2], ConvInit::PytorchDefault, &device);
-        let x = Tensor::<4>::random([1, 6, 7, 9], Distribution::Normal(0.0, 1.0), &device);
-        let parts = forward_stacked(&[&a, &b], x.clone());
-        for (part, conv) in parts.into_iter().zip([&a, &b]) {
-            let err = (part - conv.forward(x.clone()))
-                .abs()
-                .max()
-                .into_scalar::<f32>();
-            assert!(err < 1e-5, "{err}");
         }
     }
 }

@@ -145,9 +145,8 @@ impl DecoderEdgeConfig {
 }
 
 impl DecoderEdge {
-    /// The `netCombine` conv output before the sigmoid: [N, 1, H, W] (the edge logit).
-    pub fn forward_logit(&self, features: &EdgeFeatures) -> Tensor<4> {
-        let decoder = DecoderEdgeRef {
+    fn as_ref(&self) -> DecoderEdgeRef<'_> {
+        DecoderEdgeRef {
             scores: [
                 &self.netScoreOne,
                 &self.netScoreTwo,
@@ -156,14 +155,57 @@ impl DecoderEdge {
                 &self.netScoreFiv,
             ],
             combine: &self.netCombine[0],
-        };
-        decoder.logit(features)
+        }
+    }
+
+    /// The `netCombine` conv output before the sigmoid: [N, 1, H, W] (the edge logit).
+    pub fn forward_logit(&self, features: &EdgeFeatures) -> Tensor<4> {
+        self.as_ref().logit(features)
     }
 
     /// Edge probability p = σ(logit): [N, 1, H, W] in [0, 1].
     pub fn forward(&self, features: &EdgeFeatures) -> Tensor<4> {
         sigmoid(self.forward_logit(features))
     }
+
+    /// The side outputs of e1, e2, e3 and e5, scored and resized to the input size once: the
+    /// IFR iterations refresh only e4 (§2.3.3 step 5), so the official decoder recomputes
+    /// these four maps, unchanged, at every iteration.
+    pub fn fixed_sides(&self, features: &EdgeFeatures) -> FixedSideOutputs {
+        let decoder = self.as_ref();
+        let side = |k: usize, map: &Tensor<4>| decoder.side(k, map.clone(), features.input_size);
+        FixedSideOutputs {
+            before_e4: [
+                side(0, &features.e1),
+                side(1, &features.e2),
+                side(2, &features.e3),
+            ],
+            e5: side(4, &features.e5),
+            input_size: features.input_size,
+        }
+    }
+
+    /// [`DecoderEdge::forward_logit`] of the edge list whose e1, e2, e3, e5 gave `fixed` and
+    /// whose e4 is `e4` [N, 512, H/8, W/8]: the same operations on the same values as the full
+    /// decoder (the cached maps are what it would recompute), so the same logit.
+    pub fn forward_logit_e4(&self, fixed: &FixedSideOutputs, e4: Tensor<4>) -> Tensor<4> {
+        let decoder = self.as_ref();
+        let [s1, s2, s3] = fixed.before_e4.clone();
+        let s4 = decoder.side(3, e4, fixed.input_size);
+        decoder.combine(vec![s1, s2, s3, s4, fixed.e5.clone()])
+    }
+}
+
+/// The four side maps of [`DecoderEdge`] that do not depend on e4 (each [N, 1, H, W], scored
+/// and resized to the input size), from [`DecoderEdge::fixed_sides`].
+#[derive(Clone, Debug)]
+pub struct FixedSideOutputs {
+    /// The side maps of e1, e2, e3.
+    before_e4: [Tensor<4>; 3],
+    /// The side map of e5.
+    e5: Tensor<4>,
+    /// (H, W) of the network input.
+    input_size: [usize; 2],
 }
 
 /// `F.interpolate(x, size, mode="bilinear", align_corners=False)` (§2.3.4); the identity when the
@@ -298,6 +340,16 @@ struct DecoderEdgeRef<'a> {
 }
 
 impl DecoderEdgeRef<'_> {
+    /// Side output `k` (0 = e1 … 4 = e5): the 1×1 score conv, resized to `size`.
+    fn side(&self, k: usize, map: Tensor<4>, size: [usize; 2]) -> Tensor<4> {
+        resize_bilinear(crate::conv::forward(self.scores[k], map), size)
+    }
+
+    /// `netCombine` over the five side maps, in order.
+    fn combine(&self, sides: Vec<Tensor<4>>) -> Tensor<4> {
+        crate::conv::forward(self.combine, Tensor::cat(sides, 1))
+    }
+
     fn logit(&self, features: &EdgeFeatures) -> Tensor<4> {
         let maps = [
             &features.e1,
@@ -306,15 +358,12 @@ impl DecoderEdgeRef<'_> {
             &features.e4,
             &features.e5,
         ];
-        let sides = self
-            .scores
-            .iter()
-            .zip(maps)
-            .map(|(conv, map)| {
-                resize_bilinear(crate::conv::forward(conv, map.clone()), features.input_size)
-            })
+        let sides = maps
+            .into_iter()
+            .enumerate()
+            .map(|(k, map)| self.side(k, map.clone(), features.input_size))
             .collect();
-        crate::conv::forward(self.combine, Tensor::cat(sides, 1))
+        self.combine(sides)
     }
 }
 
@@ -331,6 +380,36 @@ mod tests {
         // §2.10: Decoder_Edge 1,483.
         let device = crate::test_device();
         assert_eq!(count(&DecoderEdgeConfig::new().init(&device)), 1_483);
+    }
+
+    /// The cached side maps give the full decoder's logit, bit for bit, for a new e4.
+    #[test]
+    fn cached_side_outputs_give_the_full_decoder_logit() {
+        use burn::tensor::Distribution;
+        let device = crate::test_device();
+        let decoder = DecoderEdgeConfig::new().init(&device);
+        let map = |c: usize, h: usize, w: usize| {
+            Tensor::<4>::random([1, c, h, w], Distribution::Normal(0.0, 1.0), &device)
+        };
+        let mut features = EdgeFeatures {
+            input_size: [32, 48],
+            e1: map(64, 32, 48),
+            e2: map(128, 16, 24),
+            e3: map(256, 8, 12),
+            e4: map(512, 4, 6),
+            e5: map(512, 2, 3),
+        };
+        let fixed = decoder.fixed_sides(&features);
+        features.e4 = map(512, 4, 6);
+        let full = decoder.forward_logit(&features).into_data();
+        let cached = decoder
+            .forward_logit_e4(&fixed, features.e4.clone())
+            .into_data();
+        assert_eq!(full.shape(), cached.shape());
+        assert_eq!(
+            full.try_to_vec::<f32>().unwrap(),
+            cached.try_to_vec::<f32>().unwrap()
+        );
     }
 
     #[test]

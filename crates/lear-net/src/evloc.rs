@@ -18,6 +18,7 @@ use crate::config::NetConfig;
 use crate::corr::CorrPyramid;
 use crate::error::NetError;
 use crate::extractor::{BasicEncoder, BasicEncoderConfig, NormFn};
+use crate::gru_input::PreparedGru;
 use crate::sampling::coords_grid;
 use crate::update::BasicUpdateBlock;
 use crate::upsample::convex_upsample;
@@ -58,6 +59,9 @@ pub struct Recurrence {
     pub inp: Tensor<4>,
     /// coords0: the 1/8 pixel grid [B, 2, H/8, W/8].
     pub coords0: Tensor<4>,
+    /// The flow GRU prepared for `inp`, the fixed first part of its input
+    /// ([`BasicUpdateBlock::prepare`](crate::BasicUpdateBlock::prepare)).
+    pub gru_context: PreparedGru,
 }
 
 /// The recurrent state between iterations.
@@ -151,6 +155,7 @@ impl BackboneEvent {
         (
             Recurrence {
                 pyramid,
+                gru_context: self.update_block.prepare(inp.clone()),
                 inp,
                 coords0,
             },
@@ -180,9 +185,12 @@ impl BackboneEvent {
         let coords1 = state.coords1.detach();
         let corr = rec.pyramid.lookup(coords1.clone(), self.config.corr_radius);
         let flow = coords1.clone() - rec.coords0.clone();
-        let (net, delta_flow) =
-            self.update_block
-                .forward_flow(state.net, rec.inp.clone(), corr.clone(), flow);
+        let (net, delta_flow) = self.update_block.forward_flow_prepared(
+            state.net,
+            &rec.gru_context,
+            corr.clone(),
+            flow,
+        );
         (corr, net, coords1 + delta_flow)
     }
 

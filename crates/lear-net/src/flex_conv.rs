@@ -22,6 +22,7 @@ use burn::tensor::Tensor;
 use rayon::prelude::*;
 
 use crate::flex_tensor::{contiguous_f32, fill_planes, from_vec, plain};
+use crate::gru_input::Offset;
 
 /// Upper bound on one im2col tile, in f32 elements (1 MiB): one tile per worker stays in L2
 /// between its im2col and its gemm; a tile is at least one output row.
@@ -42,11 +43,12 @@ impl SendPtr {
 /// `conv` applied to `x` ([B, C, H, W]) through the Flex fast path, or `Err(x)` (untouched) when
 /// the path does not apply and the caller must use burn's own convolution.
 pub(crate) fn try_conv2d(conv: &Conv2d, x: Tensor<4>) -> Result<Tensor<4>, Tensor<4>> {
-    try_conv2d_with(
+    try_conv2d_full(
         conv,
         conv.weight.val(),
         conv.bias.as_ref().map(|b| b.val()),
         x,
+        false,
     )
 }
 
@@ -62,18 +64,8 @@ pub(crate) fn try_conv2d_relu(conv: &Conv2d, x: Tensor<4>) -> Result<Tensor<4>, 
     )
 }
 
-/// [`try_conv2d`] with `conv`'s geometry (kernel, stride, padding) but the given `weight`
-/// [C_out, C_in, kh, kw] and `bias` [C_out].
-pub(crate) fn try_conv2d_with(
-    conv: &Conv2d,
-    weight: Tensor<4>,
-    bias: Option<Tensor<1>>,
-    x: Tensor<4>,
-) -> Result<Tensor<4>, Tensor<4>> {
-    try_conv2d_full(conv, weight, bias, x, false)
-}
-
-/// [`try_conv2d_with`], followed by a ReLU when `relu`.
+/// [`try_conv2d`] with `conv`'s stride and padding but the given `weight` [C_out, C_in, kh, kw]
+/// and `bias` [C_out], followed by a ReLU when `relu`.
 fn try_conv2d_full(
     conv: &Conv2d,
     weight: Tensor<4>,
@@ -84,9 +76,10 @@ fn try_conv2d_full(
     if conv.groups != 1 || conv.dilation != [1, 1] {
         return Err(x);
     }
-    let out_channels = weight.dims()[0];
-    let Some(weight) = plain(&weight) else {
-        return Err(x);
+    let padding = match conv.padding {
+        PaddingConfig2d::Explicit(top, left, bottom, right) => (top, left, bottom, right),
+        PaddingConfig2d::Valid => (0, 0, 0, 0),
+        PaddingConfig2d::Same => return Err(x),
     };
     let bias = match bias {
         Some(bias) => match plain(&bias) {
@@ -95,13 +88,88 @@ fn try_conv2d_full(
         },
         None => None,
     };
-    let [batch, channels, height, width] = x.dims();
-    let (top, left, bottom, right) = match conv.padding {
-        PaddingConfig2d::Explicit(top, left, bottom, right) => (top, left, bottom, right),
-        PaddingConfig2d::Valid => (0, 0, 0, 0),
-        PaddingConfig2d::Same => return Err(x),
+    let bias = bias.as_ref().map(contiguous_f32);
+    let seed = match &bias {
+        Some(bias) => Seed::Bias(bias),
+        None => Seed::Zero,
     };
-    if height + top + bottom < conv.kernel_size[0] || width + left + right < conv.kernel_size[1] {
+    conv_plain(conv.stride, padding, weight, seed, x, relu)
+}
+
+/// `weight` ∗ `x` + `offset` (stride 1, symmetric zero `padding` (rows, cols)) through the Flex
+/// fast path, or `Err(x)`: the GRU convolutions of `gru_input`, whose offset may be a full
+/// map (the output starts as a copy of it).
+pub(crate) fn try_conv2d_offset(
+    padding: [usize; 2],
+    weight: Tensor<4>,
+    offset: &Offset,
+    x: Tensor<4>,
+) -> Result<Tensor<4>, Tensor<4>> {
+    let padding = (padding[0], padding[1], padding[0], padding[1]);
+    match offset {
+        Offset::Bias(bias) => {
+            let bias_prim = match bias {
+                Some(bias) => match plain(bias) {
+                    Some(bias) => Some(bias),
+                    None => return Err(x),
+                },
+                None => None,
+            };
+            let bias = bias_prim.as_ref().map(contiguous_f32);
+            let seed = match &bias {
+                Some(bias) => Seed::Bias(bias),
+                None => Seed::Zero,
+            };
+            conv_plain([1, 1], padding, weight, seed, x, false)
+        }
+        Offset::Map(map) => {
+            let Some(map_prim) = plain(map) else {
+                return Err(x);
+            };
+            let map_values = contiguous_f32(&map_prim);
+            let [out_channels, _, kh, kw] = weight.dims();
+            let [batch, _, height, width] = x.dims();
+            let out = [
+                batch,
+                out_channels,
+                (height + 2 * padding.0 + 1).saturating_sub(kh),
+                (width + 2 * padding.1 + 1).saturating_sub(kw),
+            ];
+            if map.dims() != out {
+                return Err(x);
+            }
+            conv_plain([1, 1], padding, weight, Seed::Map(&map_values), x, false)
+        }
+    }
+}
+
+/// What a convolution's output starts as (the gemm accumulates onto it).
+enum Seed<'a> {
+    /// Zeros.
+    Zero,
+    /// One value per output channel.
+    Bias(&'a [f32]),
+    /// The whole output, [B, C_out, H_out, W_out].
+    Map(&'a [f32]),
+}
+
+/// The convolution of plain f32 Flex tensors with `stride` and zero `padding` (top, left,
+/// bottom, right), the kernel size from `weight` [C_out, C_in, kh, kw], onto `seed`; with
+/// `relu`, ReLU of it. `Err(x)` when a tensor is not plain f32 Flex or the sizes do not fit.
+fn conv_plain(
+    stride: [usize; 2],
+    (top, left, bottom, right): (usize, usize, usize, usize),
+    weight: Tensor<4>,
+    seed: Seed<'_>,
+    x: Tensor<4>,
+    relu: bool,
+) -> Result<Tensor<4>, Tensor<4>> {
+    let [out_channels, weight_channels, kh, kw] = weight.dims();
+    let Some(weight) = plain(&weight) else {
+        return Err(x);
+    };
+    let [batch, channels, height, width] = x.dims();
+    if weight_channels != channels || height + top + bottom < kh || width + left + right < kw {
         return Err(x); // burn reports the error
     }
     let Some(input) = plain(&x) else {
@@ -113,17 +181,16 @@ fn try_conv2d_full(
         height,
         width,
         out_channels,
-        kernel: conv.kernel_size,
-        stride: conv.stride,
+        kernel: [kh, kw],
+        stride,
         pad_top: top,
         pad_left: left,
-        out_height: (height + top + bottom - conv.kernel_size[0]) / conv.stride[0] + 1,
-        out_width: (width + left + right - conv.kernel_size[1]) / conv.stride[1] + 1,
+        out_height: (height + top + bottom - kh) / stride[0] + 1,
+        out_width: (width + left + right - kw) / stride[1] + 1,
     };
     let input = contiguous_f32(&input);
     let weight = contiguous_f32(&weight);
-    let bias = bias.as_ref().map(contiguous_f32);
-    let out = geometry.run(&input, &weight, bias.as_deref(), relu);
+    let out = geometry.run(&input, &weight, seed, relu);
     let shape = [
         batch,
         geometry.out_channels,
@@ -172,19 +239,26 @@ impl ConvGeometry {
             && self.pad_left == 0
     }
 
-    /// The convolution of `input` ([B, C, H, W]) with `weight` ([C_out, C, kh, kw]) plus `bias`,
+    /// The convolution of `input` ([B, C, H, W]) with `weight` ([C_out, C, kh, kw]) plus `seed`,
     /// as a row-major [B, C_out, H_out, W_out] buffer; with `relu`, ReLU of it.
-    fn run(&self, input: &[f32], weight: &[f32], bias: Option<&[f32]>, relu: bool) -> Vec<f32> {
+    fn run(&self, input: &[f32], weight: &[f32], seed: Seed<'_>, relu: bool) -> Vec<f32> {
         let out_pixels = self.out_height * self.out_width;
         let in_pixels = self.height * self.width;
         let out_len = self.batch * self.out_channels * out_pixels;
-        // The output starts as the bias (the gemm accumulates onto it), written in one pass.
-        let mut out = match bias {
-            Some(bias) => fill_planes(out_len, out_pixels, |p, plane| {
+        // The output starts as the seed (the gemm accumulates onto it), written in one pass.
+        let mut out = match seed {
+            Seed::Bias(bias) => fill_planes(out_len, out_pixels, |p, plane| {
                 let v = bias[p % self.out_channels];
                 plane.iter_mut().for_each(|d| _ = d.write(v));
             }),
-            None => vec![0f32; out_len],
+            Seed::Map(map) => {
+                debug_assert_eq!(map.len(), out_len);
+                fill_planes(out_len, out_pixels, |p, plane| {
+                    let src = &map[p * out_pixels..][..out_pixels];
+                    plane.iter_mut().zip(src).for_each(|(d, &v)| _ = d.write(v));
+                })
+            }
+            Seed::Zero => vec![0f32; out_len],
         };
         let rows_per_tile =
             (TILE_ELEMENTS / (self.taps() * self.out_width).max(1)).clamp(1, self.out_height);

@@ -1,20 +1,23 @@
 //! One SepConvGRU pass (lear-reference.md §2.4) for plain f32 Flex tensors (inference), with
 //! the gate arithmetic fused around the two convolutions:
 //!
-//! 1. `[h, x]` is written once and convolved by the stacked update/reset gates;
-//! 2. `[σ(r)·h, x]` is written in one pass from the gate output, and convolved by `convq`;
+//! 1. `[h, v]` is written once and convolved by the stacked update/reset gates;
+//! 2. `[σ(r)·h, v]` is written in one pass from the gate output, and convolved by the candidate;
 //! 3. `h + σ(z)·(tanh(q) − h)` is written in one pass.
+//!
+//! v is the GRU input or, for a prepared GRU, its varying part (`gru_input`); the convolutions
+//! start from their offsets (bias or the fixed input's precomputed contribution).
 //!
 //! Why it exists: as tensor operations the pass is eleven full-size temporaries (two concats, the
 //! gate slices, two sigmoids, a product, tanh and the blend), 5–6 % of an EVLoc forward on Flex.
 //! The activations are burn-flex's own formulas (its numerically stable sigmoid, `f32::tanh`).
 //! Autodiff tensors (training) and other backends take the tensor formulation in `update`.
 
-use burn::nn::conv::Conv2d;
 use burn::tensor::Tensor;
 
-use crate::flex_conv::{try_conv2d, try_conv2d_with};
+use crate::flex_conv::try_conv2d_offset;
 use crate::flex_tensor::{contiguous_f32, fill_planes, from_vec, plain};
+use crate::gru_input::PassOperands;
 
 /// burn-flex's sigmoid: 1/(1 + e^−x) for x ≥ 0, e^x/(1 + e^x) below (no overflow either side).
 #[inline]
@@ -30,16 +33,10 @@ fn sigmoid(x: f32) -> f32 {
 /// Writes plane (sample b, channel c < hidden) of a `[first, x]` concatenation.
 type FirstPlanes<'a> = dyn Fn(usize, usize, &mut [std::mem::MaybeUninit<f32>]) + Sync + 'a;
 
-/// One GRU pass `h ← (1 − z)·h + z·q` with z = σ(convz[h, x]), r = σ(convr[h, x]),
-/// q = tanh(convq[r·h, x]); `None` when the tensors are not plain f32 Flex tensors (the caller
-/// runs the tensor formulation).
-pub(crate) fn gru_pass(
-    convz: &Conv2d,
-    convr: &Conv2d,
-    convq: &Conv2d,
-    h: &Tensor<4>,
-    x: &Tensor<4>,
-) -> Option<Tensor<4>> {
+/// One GRU pass `h ← (1 − z)·h + z·q` with [z, r] = σ(gates ∗ [h, x] + offset),
+/// q = tanh(q ∗ [r·h, x] + offset) (`pass`); `None` when the tensors are not plain f32 Flex
+/// tensors (the caller runs the tensor formulation).
+pub(crate) fn gru_pass(pass: &PassOperands, h: &Tensor<4>, x: &Tensor<4>) -> Option<Tensor<4>> {
     let (h_prim, x_prim) = (plain(h)?, plain(x)?);
     let (hs, xs) = (contiguous_f32(&h_prim), contiguous_f32(&x_prim));
     let [batch, hidden, height, width] = h.dims();
@@ -65,19 +62,16 @@ pub(crate) fn gru_pass(
         let src = &hs[(b * hidden + c) * plane..][..plane];
         dst.iter_mut().zip(src).for_each(|(d, &s)| _ = d.write(s));
     });
-    let weight = Tensor::cat(vec![convz.weight.val(), convr.weight.val()], 0);
-    let bias = match (&convz.bias, &convr.bias) {
-        (Some(z), Some(r)) => Some(Tensor::cat(vec![z.val(), r.val()], 0)),
-        (None, None) => None,
-        _ => return None,
-    };
-    let gates = try_conv2d_with(
-        convz,
-        weight,
-        bias,
+    let gates = try_conv2d_offset(
+        pass.padding,
+        pass.gates_weight.clone(),
+        &pass.gates_offset,
         from_vec(hx, [batch, cat, height, width]),
     )
     .ok()?;
+    if gates.dims() != [batch, 2 * hidden, height, width] {
+        return None;
+    }
     let gates_prim = plain(&gates)?;
     let gates = contiguous_f32(&gates_prim); // [B, 2·hidden, H, W]: z planes, then r planes
     let gate = |b: usize, c: usize| &gates[(b * 2 * hidden + c) * plane..][..plane];
@@ -90,7 +84,13 @@ pub(crate) fn gru_pass(
             d.write(sigmoid(r) * hv);
         }
     });
-    let q = try_conv2d(convq, from_vec(rhx, [batch, cat, height, width])).ok()?;
+    let q = try_conv2d_offset(
+        pass.padding,
+        pass.q_weight.clone(),
+        &pass.q_offset,
+        from_vec(rhx, [batch, cat, height, width]),
+    )
+    .ok()?;
     let q_prim = plain(&q)?;
     let q = contiguous_f32(&q_prim);
     let out = fill_planes(batch * hidden * plane, plane, |p, dst| {

@@ -22,11 +22,12 @@ use burn::tensor::{Device, Tensor};
 use crate::config::NetConfig;
 use crate::conv::{ConvInit, conv2d};
 use crate::corr::CorrPyramid;
-use crate::edge::{DecoderEdge, DecoderEdgeConfig, EdgeFeatures, VGG_WIDTHS};
+use crate::edge::{DecoderEdge, DecoderEdgeConfig, EdgeFeatures, FixedSideOutputs, VGG_WIDTHS};
 use crate::error::NetError;
 use crate::evloc::{IterState, Recurrence};
 use crate::extractor::{BasicEncoder, BasicEncoderConfig, NormFn};
 use crate::fusion::EncoderEdgeFusion;
+use crate::gru_input::PreparedGru;
 use crate::import::{EVLOC_KEYS, ImportReport, import_pytorch};
 use crate::sampling::coords_grid;
 use crate::update::{BasicUpdateBlock, SepConvGRU, SepConvGRUConfig};
@@ -116,6 +117,22 @@ impl EdgeUpdateBlock {
         self.gru
             .forward(hidden, Tensor::cat(vec![context, warped_event], 1))
     }
+
+    /// The GRU prepared for c_ED ([`SepConvGRU::prepare`]): c_ED is the same at every
+    /// iteration (§2.3.3 step 4).
+    pub fn prepare(&self, context: Tensor<4>) -> PreparedGru {
+        self.gru.prepare(context)
+    }
+
+    /// [`Self::forward`] with c_ED already in `context` ([`Self::prepare`]).
+    pub fn forward_prepared(
+        &self,
+        hidden: Tensor<4>,
+        context: &PreparedGru,
+        warped_event: Tensor<4>,
+    ) -> Tensor<4> {
+        self.gru.forward_prepared(context, hidden, warped_event)
+    }
 }
 
 /// LEAR, `Backbone_Edge_FF` (§2.3), or with `config.ifr = false` the CFF-only ablation.
@@ -164,6 +181,10 @@ pub struct LearRecurrence {
     pub edges: EdgeFeatures,
     /// c_ED: the second half of the initial e4, fixed for all iterations [B, e4/2, H/8, W/8].
     pub edge_context: Tensor<4>,
+    /// The decoder's side maps of e1, e2, e3, e5, which no iteration changes (IFR only).
+    pub edge_sides: Option<FixedSideOutputs>,
+    /// The edge GRU prepared for c_ED, the fixed first part of its input (IFR only).
+    pub edge_gru_context: Option<PreparedGru>,
 }
 
 /// The recurrent state between iterations.
@@ -293,12 +314,21 @@ impl BackboneEdgeFF {
         let rec = LearRecurrence {
             flow: Recurrence {
                 pyramid,
+                gru_context: self.update_block.prepare(inp.clone()),
                 inp,
                 coords0: coords0.clone(),
             },
+            edge_gru_context: self
+                .edge_update_block
+                .as_ref()
+                .map(|block| block.prepare(edge_context.clone())),
             f_ev: encoded.f_ev.clone(),
             edges: encoded.edges.clone(),
             edge_context,
+            edge_sides: self
+                .config
+                .ifr
+                .then(|| self.edge_detector.fixed_sides(&encoded.edges)),
         };
         (
             rec,
@@ -341,24 +371,37 @@ impl BackboneEdgeFF {
             None => corr.clone(),
         };
         let flow = coords1.clone() - rec.flow.coords0.clone();
-        let update = self.update_block.forward(
+        let (net, delta_flow) = self.update_block.forward_flow_prepared(
             state.flow.net,
-            rec.flow.inp.clone(),
+            &rec.flow.gru_context,
             corr_enhanced.clone(),
             flow,
         );
-        let coords1 = coords1 + update.delta_flow;
+        let up_mask = self.update_block.up_mask(net.clone());
+        let coords1 = coords1 + delta_flow;
         let flow8 = coords1.clone() - rec.flow.coords0.clone();
-        let flow_up = convex_upsample(flow8.clone(), update.up_mask.clone());
+        let flow_up = convex_upsample(flow8.clone(), up_mask.clone());
         let (edge_hidden, warped_event, edge_logit) = match &self.edge_update_block {
             Some(block) => {
                 let warped = warp(rec.f_ev.clone(), flow8.clone());
-                let hidden =
-                    block.forward(state.edge_hidden, rec.edge_context.clone(), warped.clone());
+                let hidden = match &rec.edge_gru_context {
+                    Some(context) => {
+                        block.forward_prepared(state.edge_hidden, context, warped.clone())
+                    }
+                    None => {
+                        block.forward(state.edge_hidden, rec.edge_context.clone(), warped.clone())
+                    }
+                };
                 let logit = output_edge.then(|| {
-                    let mut edges = rec.edges.clone();
-                    edges.e4 = Self::e4(rec, hidden.clone());
-                    self.edge_detector.forward_logit(&edges)
+                    let e4 = Self::e4(rec, hidden.clone());
+                    match &rec.edge_sides {
+                        Some(sides) => self.edge_detector.forward_logit_e4(sides, e4),
+                        None => {
+                            let mut edges = rec.edges.clone();
+                            edges.e4 = e4;
+                            self.edge_detector.forward_logit(&edges)
+                        }
+                    }
                 });
                 (hidden, Some(warped), logit)
             }
@@ -367,12 +410,9 @@ impl BackboneEdgeFF {
         LearIterOutput {
             corr,
             corr_enhanced,
-            up_mask: update.up_mask,
+            up_mask,
             state: LearState {
-                flow: IterState {
-                    coords1,
-                    net: update.net,
-                },
+                flow: IterState { coords1, net },
                 edge_hidden,
             },
             flow8,

@@ -54,6 +54,7 @@ mod flex_tensor;
 mod flex_upsample;
 pub mod formula;
 pub mod fusion;
+pub mod gru_input;
 pub mod import;
 pub mod lear;
 pub mod norm_act;
@@ -74,12 +75,16 @@ pub mod weights;
 pub use ablation::{BackboneEdge, EdgeGuidance, EdgeGuidedOutput};
 pub use config::NetConfig;
 pub use corr::CorrPyramid;
-pub use edge::{DecoderEdge, DecoderEdgeConfig, EdgeDetector, EdgeDetectorConfig, EdgeFeatures};
+pub use edge::{
+    DecoderEdge, DecoderEdgeConfig, EdgeDetector, EdgeDetectorConfig, EdgeFeatures,
+    FixedSideOutputs,
+};
 pub use error::NetError;
 pub use evloc::{BackboneEvent, Encoded, FlowOutput, IterOutput, IterState, Recurrence};
 pub use extractor::{BasicEncoder, BasicEncoderConfig, NormFn, ResidualBlock, ResidualBlockConfig};
 pub use formula::{apply_formula, formula_values};
 pub use fusion::EncoderEdgeFusion;
+pub use gru_input::PreparedGru;
 pub use import::{EVLOC_KEYS, ImportReport, KeyMapping, evloc_official_key, import_pytorch};
 pub use lear::{
     BackboneEdgeFF, EdgeUpdateBlock, LearConfig, LearEncoded, LearIterOutput, LearOutput,

@@ -12,6 +12,7 @@ use burn::tensor::{Device, Tensor};
 
 use crate::config::NetConfig;
 use crate::conv::{self, ConvInit, conv2d};
+use crate::gru_input::{PassOperands, PreparedGru};
 
 const INIT: ConvInit = ConvInit::PytorchDefault;
 
@@ -62,46 +63,66 @@ pub struct SepConvGRU {
 impl SepConvGRU {
     /// `h` [N, hidden, H, W], `x` [N, input, H, W] → new `h` [N, hidden, H, W].
     pub fn forward(&self, h: Tensor<4>, x: Tensor<4>) -> Tensor<4> {
-        let h = gru_pass(&self.convz1, &self.convr1, &self.convq1, h, x.clone());
-        gru_pass(&self.convz2, &self.convr2, &self.convq2, h, x)
+        let first = PassOperands::whole(&self.convz1, &self.convr1, &self.convq1);
+        let h = gru_pass(&first, h, x.clone());
+        let second = PassOperands::whole(&self.convz2, &self.convr2, &self.convq2);
+        gru_pass(&second, h, x)
+    }
+
+    /// Prepares the GRU for inputs x = [`fixed`, v] whose first part `fixed` [N, F, H, W] stays
+    /// the same over many calls (the context features of a recurrence): its contribution to
+    /// every convolution is computed here, once (`gru_input`).
+    pub fn prepare(&self, fixed: Tensor<4>) -> PreparedGru {
+        let fixed_channels = fixed.dims()[1];
+        PreparedGru {
+            passes: [
+                PassOperands::split(&self.convz1, &self.convr1, &self.convq1, fixed.clone()),
+                PassOperands::split(&self.convz2, &self.convr2, &self.convq2, fixed),
+            ],
+            fixed_channels,
+        }
+    }
+
+    /// [`Self::forward`] of `h` and x = [fixed, `varying`] with the fixed part of `prepared`
+    /// ([`Self::prepare`]): the same function, a third fewer multiply-adds for the GRUs of
+    /// §2.4, up to float summation order.
+    pub fn forward_prepared(
+        &self,
+        prepared: &PreparedGru,
+        h: Tensor<4>,
+        varying: Tensor<4>,
+    ) -> Tensor<4> {
+        let [first, second] = &prepared.passes;
+        let h = gru_pass(first, h, varying.clone());
+        gru_pass(second, h, varying)
     }
 }
 
-/// One GRU pass; on plain f32 Flex tensors (inference) the fused `flex_gru` loop, on LibTorch
-/// tensors (inference) `tch_gru`'s in-place version.
-fn gru_pass(
-    convz: &Conv2d,
-    convr: &Conv2d,
-    convq: &Conv2d,
-    h: Tensor<4>,
-    x: Tensor<4>,
-) -> Tensor<4> {
+/// One GRU pass `h ← h + z·(q − h)` with [z, r] = σ(gates ∗ [h, v] + offset),
+/// q = tanh(q ∗ [r·h, v] + offset); on plain f32 Flex tensors (inference) the fused `flex_gru`
+/// loop, on LibTorch tensors (inference) `tch_gru`'s in-place version.
+fn gru_pass(pass: &PassOperands, h: Tensor<4>, v: Tensor<4>) -> Tensor<4> {
     #[cfg(feature = "flex")]
-    if let Some(h) = crate::flex_gru::gru_pass(convz, convr, convq, &h, &x) {
+    if let Some(h) = crate::flex_gru::gru_pass(pass, &h, &v) {
         return h;
     }
     #[cfg(feature = "tch")]
-    if let Some(h) = crate::tch_gru::gru_pass(convz, convr, convq, &h, &x) {
+    if let Some(h) = crate::tch_gru::gru_pass(pass, &h, &v) {
         return h;
     }
-    gru_pass_tensor_ops(convz, convr, convq, h, x)
+    gru_pass_tensor_ops(pass, h, v)
 }
 
 /// [`gru_pass`] in differentiable tensor operations (every backend; training).
-fn gru_pass_tensor_ops(
-    convz: &Conv2d,
-    convr: &Conv2d,
-    convq: &Conv2d,
-    h: Tensor<4>,
-    x: Tensor<4>,
-) -> Tensor<4> {
-    let hx = Tensor::cat(vec![h.clone(), x.clone()], 1);
-    let mut gates = conv::forward_stacked(&[convz, convr], hx).into_iter();
-    let (Some(z), Some(r)) = (gates.next(), gates.next()) else {
-        unreachable!("two convolutions give two outputs")
-    };
-    let (z, r) = (sigmoid(z), sigmoid(r));
-    let q = tanh(conv::forward(convq, Tensor::cat(vec![r * h.clone(), x], 1)));
+fn gru_pass_tensor_ops(pass: &PassOperands, h: Tensor<4>, v: Tensor<4>) -> Tensor<4> {
+    let hidden = h.dims()[1];
+    let hv = Tensor::cat(vec![h.clone(), v.clone()], 1);
+    let gates = sigmoid(pass.conv(hv, pass.gates_weight.clone(), &pass.gates_offset));
+    let [b, _, height, width] = gates.dims();
+    let z = gates.clone().slice([0..b, 0..hidden, 0..height, 0..width]);
+    let r = gates.slice([0..b, hidden..2 * hidden, 0..height, 0..width]);
+    let rhv = Tensor::cat(vec![r * h.clone(), v], 1);
+    let q = tanh(pass.conv(rhv, pass.q_weight.clone(), &pass.q_offset));
     // (1 − z)·h + z·q, written as h + z·(q − h): one fewer full-size temporary.
     h.clone() + z * (q - h)
 }
@@ -272,6 +293,27 @@ impl BasicUpdateBlock {
         (net, delta_flow)
     }
 
+    /// The flow GRU prepared for the context features `inp` [N, context, H/8, W/8], which are
+    /// the first part of its input at every iteration ([`SepConvGRU::prepare`]).
+    pub fn prepare(&self, inp: Tensor<4>) -> PreparedGru {
+        self.gru.prepare(inp)
+    }
+
+    /// [`Self::forward_flow`] with the context features already in `context`
+    /// ([`Self::prepare`]): (new hidden state, Δ).
+    pub fn forward_flow_prepared(
+        &self,
+        net: Tensor<4>,
+        context: &PreparedGru,
+        corr: Tensor<4>,
+        flow: Tensor<4>,
+    ) -> (Tensor<4>, Tensor<4>) {
+        let motion = self.encoder.forward(flow, corr);
+        let net = self.gru.forward_prepared(context, net, motion);
+        let delta_flow = self.flow_head.forward(net.clone());
+        (net, delta_flow)
+    }
+
     /// The mask head on the new hidden state `net`: 0.25 · mask [N, 576, H, W].
     pub fn up_mask(&self, net: Tensor<4>) -> Tensor<4> {
         conv::forward(&self.mask.conv2, conv::forward_relu(&self.mask.conv1, net)) * 0.25
@@ -296,8 +338,9 @@ mod tests {
         );
     }
 
-    /// The fused Flex pass against the tensor formulation, on random weights and states with a
-    /// batch of 2 and both kernel orientations of the SepConvGRU.
+    /// The backend's fast pass (fused Flex loop, in-place LibTorch) against the tensor
+    /// formulation, on random weights and states with a batch of 2, both kernel orientations of
+    /// the SepConvGRU, whole and split at a fixed input.
     #[test]
     fn fused_gru_pass_equals_the_tensor_formulation() {
         let device = crate::test_device();
@@ -310,15 +353,35 @@ mod tests {
             )
         };
         let (h, x) = (random(6), random(5));
+        let [b, _, height, width] = x.dims();
+        let (fixed, varying) = (
+            x.clone().slice([0..b, 0..2, 0..height, 0..width]),
+            x.clone().slice([0..b, 2..5, 0..height, 0..width]),
+        );
         for (z, r, q) in [
             (&gru.convz1, &gru.convr1, &gru.convq1),
             (&gru.convz2, &gru.convr2, &gru.convq2),
         ] {
-            let fused = gru_pass(z, r, q, h.clone(), x.clone());
-            let ops = gru_pass_tensor_ops(z, r, q, h.clone(), x.clone());
-            let diff = (fused - ops).abs().max().into_scalar::<f32>();
-            assert!(diff < 1e-5, "max |diff| {diff}");
+            let whole = PassOperands::whole(z, r, q);
+            let split = PassOperands::split(z, r, q, fixed.clone());
+            let ops = gru_pass_tensor_ops(&whole, h.clone(), x.clone());
+            for (pass, v) in [(&whole, &x), (&split, &varying)] {
+                let fused = gru_pass(pass, h.clone(), v.clone());
+                let diff = (fused - ops.clone()).abs().max().into_scalar::<f32>();
+                assert!(diff < 1e-5, "max |diff| {diff}");
+                let tensor_ops = gru_pass_tensor_ops(pass, h.clone(), v.clone());
+                let diff = (tensor_ops - ops.clone()).abs().max().into_scalar::<f32>();
+                assert!(diff < 1e-5, "max |diff| {diff}");
+            }
         }
+        // The whole GRU, prepared for the fixed part, against the plain forward.
+        let prepared = gru.prepare(fixed);
+        assert_eq!(prepared.fixed_channels(), 2);
+        let diff = (gru.forward_prepared(&prepared, h.clone(), varying) - gru.forward(h, x))
+            .abs()
+            .max()
+            .into_scalar::<f32>();
+        assert!(diff < 1e-5, "max |diff| {diff}");
     }
 
     #[test]
