@@ -3,7 +3,7 @@
 //! LEAR densifies the GT-view z-buffer depth before it masks it by event activity and
 //! re-projects it into the initial view to make the GT edge mask ([`crate::edges`]). The chain
 //! is IP-Basic's `fill_in_fast` (bilateral blur, no extrapolation) on float32 metres, with the
-//! OpenCV operators reproduced by [`crate::opencv_filters`] and golden-tested against OpenCV
+//! OpenCV operators reproduced by `opencv_filters` and golden-tested against OpenCV
 //! 4.10 (`tests/fixtures/densify/`).
 
 use crate::image::DepthImage;

@@ -8,7 +8,7 @@
 //! - [`occlusion`]: the CMRNet / I2D-Loc occlusion filter (§4.4).
 //! - [`render`]: projection → z-buffer → occlusion for one view (§4.2–§4.4), and the
 //!   [`DepthRenderer`] that keeps its buffers between views.
-//! - [`gt_flow`]: the GT flow and the network's depth input (§4.5).
+//! - [`gt_flow`](mod@gt_flow): the GT flow and the network's depth input (§4.5).
 //! - [`crop`]: the train / test crops and the principal-point shift (§4.8).
 //! - [`synthetic`]: seeded synthetic point maps for benchmarks.
 //! - [`depth_io`]: colour-mapped PNG and float32 npy depth writers.

@@ -138,7 +138,7 @@ impl PassOperands {
 }
 
 /// A SepConvGRU prepared for an input whose first channels are fixed: both passes split
-/// ([`PassOperands::split`]). Made by [`crate::SepConvGRU::prepare`], used by
+/// (`PassOperands::split`). Made by [`crate::SepConvGRU::prepare`], used by
 /// [`crate::SepConvGRU::forward_prepared`] at every iteration.
 #[derive(Clone, Debug)]
 pub struct PreparedGru {

@@ -8,10 +8,13 @@
 //! - [`extractor`]: [`ResidualBlock`], [`BasicEncoder`] with instance / batch / no norm (§2.1).
 //! - [`corr`]: all-pairs correlation, pyramid and the fast windowed lookup (§2.5).
 //! - [`update`]: motion encoder, [`SepConvGRU`], flow head, mask head, [`BasicUpdateBlock`] (§2.4).
+//! - [`gru_input`]: a GRU pass's operands, and their split at the input no iteration changes
+//!   ([`PreparedGru`]: the context's share of every GRU convolution computed once per forward).
 //! - [`upsample`]: convex ×8 upsampling (§2.6).
 //! - [`warp`](mod@warp): validity-masked backward warp (§2.7).
 //! - [`sampling`]: `coords_grid` and RAFT's `bilinear_sampler`.
-//! - [`edge`]: the HED VGG trunk, [`DecoderEdge`] and HEAD's [`EdgeDetector`] (§2.3.1, §2.3.4, §2.8).
+//! - [`edge`]: the HED VGG trunk, [`DecoderEdge`] (with its fixed side maps reused over the
+//!   iterations) and HEAD's [`EdgeDetector`] (§2.3.1, §2.3.4, §2.8).
 //! - [`fusion`]: [`EncoderEdgeFusion`], LEAR's CFF depth encoder (§2.3.1).
 //! - [`lear`]: [`BackboneEdgeFF`], the LEAR network with IFR, and the CFF-only ablation (§2.3, §1.3).
 //! - [`ablation`]: [`BackboneEdge`], the HED-in-front baselines: Direct Mask and HEAD's edge concat (§1.3, §2.8).

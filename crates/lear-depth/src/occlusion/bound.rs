@@ -14,8 +14,8 @@
 //! c = neighbour − centre. So if some quadrant's nearest neighbour is at K·d or beyond, that
 //! quadrant's maximum is ≤ −m and the sum is ≤ 3 − m < τ: the pixel is kept, whatever the
 //! other neighbours are. The filter drops such pixels from its candidates before scanning
-//! (on the benchmark image: 85 % of the kept pixels, so far fewer blocks of 16 pixels have to
-//! scan their whole window). It never changes a decision: m (0.48 at M3ED's intrinsics) is far
+//! (on the benchmark image about four in five of the kept pixels, so far fewer blocks of 16
+//! pixels have to scan their whole window). It never changes a decision: m (0.48 at M3ED's intrinsics) is far
 //! above the float rounding of the kernel's cosines, and the bound is only used where it holds
 //! with that margin ([`keep_ratio`]); the tests compare the outputs with and without it.
 
