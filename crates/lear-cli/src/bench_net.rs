@@ -183,8 +183,8 @@ fn wait<const D: usize>(t: Tensor<D>) -> anyhow::Result<()> {
 
 /// The network under test, with its stage-by-stage API.
 enum Net {
-    Evloc(BackboneEvent),
-    Lear(BackboneEdgeFF),
+    Evloc(Box<BackboneEvent>),
+    Lear(Box<BackboneEdgeFF>),
 }
 
 impl Net {
@@ -246,8 +246,8 @@ pub fn run(args: NetBenchArgs) -> anyhow::Result<()> {
     let device = args.backend.device();
     let (depth, event) = inputs(height, width, &device);
     let net = match args.arch {
-        BenchArch::Evloc => Net::Evloc(BackboneEvent::new(&NetConfig::default(), &device)?),
-        BenchArch::Lear => Net::Lear(BackboneEdgeFF::new(&LearConfig::default(), &device)?),
+        BenchArch::Evloc => Net::Evloc(Box::new(BackboneEvent::new(&NetConfig::default(), &device)?)),
+        BenchArch::Lear => Net::Lear(Box::new(BackboneEdgeFF::new(&LearConfig::default(), &device)?)),
     };
     for _ in 0..args.warmup {
         net.forward(&depth, &event, args.iters).context("warm-up forward")?;

@@ -2,19 +2,13 @@
 //! occlusion hot path, docs/benchmarks.md "Depth"). Flags only; the work is in `lear-depth`.
 
 use std::path::PathBuf;
-use std::time::Instant;
 
 use anyhow::{Context, bail};
 use clap::Args;
-use lear_depth::synthetic::frustum_points;
-use lear_depth::{
-    DepthRenderer, OcclusionParams, OcclusionScratch, ZBuffer, ZBufferScratch, depth_io,
-    occlusion_filter, occlusion_filter_into, project_points, read_point_map, render_view,
-    render_zbuffer, render_zbuffer_into,
-};
+use lear_depth::workload::{DepthWorkload, time_cases, time_target};
+use lear_depth::{OcclusionParams, depth_io, read_point_map, render_view};
 use lear_geom::{PinholeCamera, Quat, isometry_from_quat_translation};
 use nalgebra::{Isometry3, Vector3};
-use rand::SeedableRng;
 
 /// `lear depth`: project a point map through a pinhole camera into a z-buffered depth image.
 #[derive(Args, Debug)]
@@ -174,126 +168,40 @@ pub struct BenchDepthArgs {
     sparse_points: usize,
 }
 
-/// Median and best of `repeat` timed runs, milliseconds.
-fn time_ms<T>(repeat: usize, mut f: impl FnMut() -> T) -> (f64, f64) {
-    std::hint::black_box(f());
-    let mut ms: Vec<f64> = (0..repeat)
-        .map(|_| {
-            let t = Instant::now();
-            std::hint::black_box(f());
-            t.elapsed().as_secs_f64() * 1e3
-        })
-        .collect();
-    ms.sort_by(f64::total_cmp);
-    (ms[ms.len() / 2], ms[0])
-}
-
 /// Runs `lear bench depth`.
 pub fn run_bench(a: BenchDepthArgs) -> anyhow::Result<()> {
     if a.repeat == 0 {
         bail!("--repeat must be at least 1");
     }
     let Size(width, height) = a.size;
-    // M3ED falcon_indoor_flight left camera at half resolution, rescaled to the chosen size.
-    let sx = width as f64 / 640.0;
-    let sy = height as f64 / 360.0;
-    let camera = PinholeCamera::new(
-        517.198 * sx,
-        517.368 * sy,
-        318.137 * sx,
-        182.370 * sy,
-        width,
-        height,
-    );
-    let points = frustum_points(
-        &camera,
-        a.points,
-        1.0,
-        60.0,
-        &mut rand_pcg::Pcg64::seed_from_u64(a.seed),
-    );
-    let pose = Isometry3::identity();
-    let params = OcclusionParams::default();
-    let pixels = project_points(&camera, &pose, &points);
-    let zbuffer = render_zbuffer(width, height, &pixels);
-    let kept = occlusion_filter(&zbuffer, &camera, &params)
-        .depth
-        .data
-        .iter()
-        .filter(|&&d| d > 0.0)
-        .count();
-    let filled = zbuffer.depth.data.iter().filter(|&&d| d > 0.0).count();
+    let dense = DepthWorkload::new(width, height, a.points, a.seed);
     println!(
         "lear bench depth: {} points, {width}x{height}, {} rayon threads, median / best of {} runs",
-        points.len(),
+        dense.points.len(),
         rayon::current_num_threads(),
         a.repeat
     );
-    println!("  {filled} pixels filled by the z-buffer, {kept} kept by the occlusion filter");
+    println!(
+        "  {} pixels filled by the z-buffer, {} kept by the occlusion filter",
+        dense.filled(),
+        dense.kept()
+    );
     let report = |name: &str, (median, best): (f64, f64)| {
         println!("  {name:<44} {median:>8.2} ms  (best {best:.2} ms)")
     };
-    // Reused buffers (DepthRenderer and the *_into functions): what a training loop runs.
-    let mut renderer = DepthRenderer::default();
-    report(
-        "z-buffer + occlusion (target)",
-        time_ms(a.repeat, || {
-            renderer.render_pixels(&camera, &pixels, Some(&params));
-        }),
-    );
-    report(
-        "project + z-buffer + occlusion (fused)",
-        time_ms(a.repeat, || {
-            renderer.render_view(&camera, &pose, &points, Some(&params));
-        }),
-    );
-    let (mut zb_scratch, mut zb_out) = (ZBufferScratch::default(), ZBuffer::empty(0, 0));
-    report(
-        "z-buffer",
-        time_ms(a.repeat, || {
-            render_zbuffer_into(width, height, &pixels, &mut zb_scratch, &mut zb_out)
-        }),
-    );
-    let (mut occ_scratch, mut occ_out) = (OcclusionScratch::default(), ZBuffer::empty(0, 0));
-    report(
-        "occlusion filter",
-        time_ms(a.repeat, || {
-            occlusion_filter_into(&zbuffer, &camera, &params, &mut occ_scratch, &mut occ_out)
-        }),
-    );
-    report(
-        "projection (to a pixel list)",
-        time_ms(a.repeat, || project_points(&camera, &pose, &points)),
-    );
-    report(
-        "z-buffer + occlusion, allocating per call",
-        time_ms(a.repeat, || {
-            occlusion_filter(&render_zbuffer(width, height, &pixels), &camera, &params)
-        }),
-    );
+    time_cases(&dense, a.repeat, report);
     // A sparser map, closer to one LiDAR scan: a second, clearly separate figure.
     if a.sparse_points > 0 {
-        let sparse = frustum_points(
-            &camera,
-            a.sparse_points,
-            1.0,
-            60.0,
-            &mut rand_pcg::Pcg64::seed_from_u64(a.seed),
-        );
-        let sparse_pixels = project_points(&camera, &pose, &sparse);
-        let view = renderer.render_pixels(&camera, &sparse_pixels, None);
-        let filled = view.depth.data.iter().filter(|&&d| d > 0.0).count();
-        let view = renderer.render_pixels(&camera, &sparse_pixels, Some(&params));
-        let kept = view.depth.data.iter().filter(|&&d| d > 0.0).count();
+        let sparse = DepthWorkload::new(width, height, a.sparse_points, a.seed);
         println!(
-            "  sparser map: {} points, {filled} pixels filled, {kept} kept",
-            sparse.len()
+            "  sparser map: {} points, {} pixels filled, {} kept",
+            sparse.points.len(),
+            sparse.filled(),
+            sparse.kept()
         );
         report(
             "sparser map: z-buffer + occlusion",
-            time_ms(a.repeat, || {
-                renderer.render_pixels(&camera, &sparse_pixels, Some(&params));
-            }),
+            time_target(&sparse, a.repeat),
         );
     }
     Ok(())

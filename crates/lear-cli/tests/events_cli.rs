@@ -144,7 +144,7 @@ fn filter_keeps_the_golden_events_through_every_format() {
     // 2×720×1280 f32 plus the .npy header.
     let len = std::fs::metadata(d.join("c.npy")).unwrap().len();
     assert!(
-        len >= 2 * 720 * 1280 * 4 && len < 2 * 720 * 1280 * 4 + 256,
+        (2 * 720 * 1280 * 4..2 * 720 * 1280 * 4 + 256).contains(&len),
         "{len}"
     );
     assert!(!d.join(".c.npy.tmp").exists());

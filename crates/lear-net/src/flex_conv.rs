@@ -81,19 +81,32 @@ fn try_conv2d_full(
         PaddingConfig2d::Valid => (0, 0, 0, 0),
         PaddingConfig2d::Same => return Err(x),
     };
-    let bias = match bias {
-        Some(bias) => match plain(&bias) {
+    conv_with_bias(conv.stride, padding, weight, bias.as_ref(), x, relu)
+}
+
+/// [`conv_plain`] onto `bias` (per output channel; none: zeros), or `Err(x)` when the bias is
+/// not a plain f32 Flex tensor.
+fn conv_with_bias(
+    stride: [usize; 2],
+    padding: (usize, usize, usize, usize),
+    weight: Tensor<4>,
+    bias: Option<&Tensor<1>>,
+    x: Tensor<4>,
+    relu: bool,
+) -> Result<Tensor<4>, Tensor<4>> {
+    let bias_prim = match bias {
+        Some(bias) => match plain(bias) {
             Some(bias) => Some(bias),
             None => return Err(x),
         },
         None => None,
     };
-    let bias = bias.as_ref().map(contiguous_f32);
+    let bias = bias_prim.as_ref().map(contiguous_f32);
     let seed = match &bias {
         Some(bias) => Seed::Bias(bias),
         None => Seed::Zero,
     };
-    conv_plain(conv.stride, padding, weight, seed, x, relu)
+    conv_plain(stride, padding, weight, seed, x, relu)
 }
 
 /// `weight` ∗ `x` + `offset` (stride 1, symmetric zero `padding` (rows, cols)) through the Flex
@@ -107,21 +120,7 @@ pub(crate) fn try_conv2d_offset(
 ) -> Result<Tensor<4>, Tensor<4>> {
     let padding = (padding[0], padding[1], padding[0], padding[1]);
     match offset {
-        Offset::Bias(bias) => {
-            let bias_prim = match bias {
-                Some(bias) => match plain(bias) {
-                    Some(bias) => Some(bias),
-                    None => return Err(x),
-                },
-                None => None,
-            };
-            let bias = bias_prim.as_ref().map(contiguous_f32);
-            let seed = match &bias {
-                Some(bias) => Seed::Bias(bias),
-                None => Seed::Zero,
-            };
-            conv_plain([1, 1], padding, weight, seed, x, false)
-        }
+        Offset::Bias(bias) => conv_with_bias([1, 1], padding, weight, bias.as_ref(), x, false),
         Offset::Map(map) => {
             let Some(map_prim) = plain(map) else {
                 return Err(x);
