@@ -60,7 +60,8 @@ pub struct Recurrence {
     /// coords0: the 1/8 pixel grid [B, 2, H/8, W/8].
     pub coords0: Tensor<4>,
     /// The flow GRU prepared for `inp`, the fixed first part of its input
-    /// ([`BasicUpdateBlock::prepare`](crate::BasicUpdateBlock::prepare)).
+    /// ([`BasicUpdateBlock::prepare`](crate::BasicUpdateBlock::prepare)); the iterations read
+    /// this, not `inp`, so a caller that replaces `inp` must prepare it again.
     pub gru_context: PreparedGru,
 }
 

@@ -66,6 +66,11 @@ fn padding_of(conv: &Conv2d) -> [usize; 2] {
 impl PassOperands {
     /// The pass over the whole input: stacked weights, the biases as offsets.
     pub fn whole(convz: &Conv2d, convr: &Conv2d, convq: &Conv2d) -> Self {
+        let padding = padding_of(convz);
+        assert!(
+            padding_of(convr) == padding && padding_of(convq) == padding,
+            "the three convolutions of a GRU pass must have the same padding"
+        );
         let bias = |c: &Conv2d| c.bias.as_ref().map(|b| b.val());
         let gates_bias = match (bias(convz), bias(convr)) {
             (Some(z), Some(r)) => Some(Tensor::cat(vec![z, r], 0)),
@@ -77,7 +82,7 @@ impl PassOperands {
             gates_offset: Offset::Bias(gates_bias),
             q_weight: convq.weight.val(),
             q_offset: Offset::Bias(bias(convq)),
-            padding: padding_of(convz),
+            padding,
         }
     }
 

@@ -181,7 +181,9 @@ pub struct LearRecurrence {
     pub edges: EdgeFeatures,
     /// c_ED: the second half of the initial e4, fixed for all iterations [B, e4/2, H/8, W/8].
     pub edge_context: Tensor<4>,
-    /// The decoder's side maps of e1, e2, e3, e5, which no iteration changes (IFR only).
+    /// The decoder's side maps of e1, e2, e3, e5, which no iteration changes (IFR only). The
+    /// iterations read these and `edge_gru_context` rather than `edges` and `edge_context`, so
+    /// a caller that replaces those must rebuild these too (`start` does both).
     pub edge_sides: Option<FixedSideOutputs>,
     /// The edge GRU prepared for c_ED, the fixed first part of its input (IFR only).
     pub edge_gru_context: Option<PreparedGru>,

@@ -29,6 +29,10 @@ use crate::image::DepthImage;
 /// larger coordinates could overflow the kernel's squared norms in f32.
 pub(super) const SAFE_DEPTH: f32 = 1.0e6;
 
+/// Centre depths below this many metres are left to the exact scan: far smaller ones would
+/// make the kernel's differences and squares subnormal, where its rounding exceeds the margin.
+pub(super) const MIN_SAFE_DEPTH: f32 = 1.0e-6;
+
 /// The ratio K = 1 + 3|δ|max of the bound, or `None` where it does not hold with a margin
 /// above rounding: a ray spread |δ|max outside [1e-5, 0.25] (window radius against the focal
 /// lengths), or a threshold τ that a sum of 3 − m + rounding could still reach.

@@ -17,7 +17,7 @@ use pulp::{Simd, WithSimd};
 use rayon::prelude::*;
 
 use super::OcclusionParams;
-use super::bound::{NearestDepths, SAFE_DEPTH};
+use super::bound::{MIN_SAFE_DEPTH, NearestDepths, SAFE_DEPTH};
 use crate::image::{DepthImage, NO_POINT};
 
 /// The most f32 lanes of any pulp backend (AVX-512): the right padding a block may read.
@@ -304,7 +304,7 @@ fn block<S: Simd>(
 }
 
 /// The lanes of block (row, y0 ..) that the depth bound proves kept (see `bound`): a centre
-/// depth d in (0, 10⁶] m and some quadrant whose nearest neighbour lies at K·d or beyond.
+/// depth d in [10⁻⁶, 10⁶] m and some quadrant whose nearest neighbour lies at K·d or beyond.
 /// `centre` holds the block's input depths (0 past the row's end).
 #[inline(always)]
 fn surely_kept<S: Simd>(
@@ -317,7 +317,7 @@ fn surely_kept<S: Simd>(
 ) -> S::m32s {
     let d = load::<S>(centre, 0);
     let boundable = simd.and_m32s(
-        simd.greater_than_f32s(d, simd.splat_f32s(0.0)),
+        simd.greater_than_or_equal_f32s(d, simd.splat_f32s(MIN_SAFE_DEPTH)),
         simd.less_than_or_equal_f32s(d, simd.splat_f32s(SAFE_DEPTH)),
     );
     // The centre's own row, without the centre: columns y − r..y − 1 and y + 1..y + r.
@@ -444,5 +444,6 @@ mod tests {
         assert!(centre_kept(10.0, [5.0, 0.0, 5.0, 5.0]));
         assert!(!centre_kept(0.0, [20.0, 20.0, 20.0, 20.0]));
         assert!(!centre_kept(2.0e6, [0.0, 0.0, 0.0, 0.0]));
+        assert!(!centre_kept(1.0e-7, [0.0, 0.0, 0.0, 0.0]));
     }
 }
