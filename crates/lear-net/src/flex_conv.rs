@@ -125,19 +125,8 @@ pub(crate) fn try_conv2d_offset(
             let Some(map_prim) = plain(map) else {
                 return Err(x);
             };
-            let map_values = contiguous_f32(&map_prim);
-            let [out_channels, _, kh, kw] = weight.dims();
-            let [batch, _, height, width] = x.dims();
-            let out = [
-                batch,
-                out_channels,
-                (height + 2 * padding.0 + 1).saturating_sub(kh),
-                (width + 2 * padding.1 + 1).saturating_sub(kw),
-            ];
-            if map.dims() != out {
-                return Err(x);
-            }
-            conv_plain([1, 1], padding, weight, Seed::Map(&map_values), x, false)
+            let seed = Seed::Map(&contiguous_f32(&map_prim), map.dims());
+            conv_plain([1, 1], padding, weight, seed, x, false)
         }
     }
 }
@@ -148,13 +137,14 @@ enum Seed<'a> {
     Zero,
     /// One value per output channel.
     Bias(&'a [f32]),
-    /// The whole output, [B, C_out, H_out, W_out].
-    Map(&'a [f32]),
+    /// The whole output: values and shape [B, C_out, H_out, W_out].
+    Map(&'a [f32], [usize; 4]),
 }
 
 /// The convolution of plain f32 Flex tensors with `stride` and zero `padding` (top, left,
 /// bottom, right), the kernel size from `weight` [C_out, C_in, kh, kw], onto `seed`; with
-/// `relu`, ReLU of it. `Err(x)` when a tensor is not plain f32 Flex or the sizes do not fit.
+/// `relu`, ReLU of it. `Err(x)` when a tensor is not plain f32 Flex or the sizes do not fit
+/// (a map seed must have the output's shape).
 fn conv_plain(
     stride: [usize; 2],
     (top, left, bottom, right): (usize, usize, usize, usize),
@@ -187,15 +177,18 @@ fn conv_plain(
         out_height: (height + top + bottom - kh) / stride[0] + 1,
         out_width: (width + left + right - kw) / stride[1] + 1,
     };
-    let input = contiguous_f32(&input);
-    let weight = contiguous_f32(&weight);
-    let out = geometry.run(&input, &weight, seed, relu);
     let shape = [
         batch,
         geometry.out_channels,
         geometry.out_height,
         geometry.out_width,
     ];
+    if matches!(seed, Seed::Map(_, dims) if dims != shape) {
+        return Err(x);
+    }
+    let input = contiguous_f32(&input);
+    let weight = contiguous_f32(&weight);
+    let out = geometry.run(&input, &weight, seed, relu);
     Ok(from_vec(out, shape))
 }
 
@@ -250,7 +243,7 @@ impl ConvGeometry {
                 let v = bias[p % self.out_channels];
                 plane.iter_mut().for_each(|d| _ = d.write(v));
             }),
-            Seed::Map(map) => {
+            Seed::Map(map, _) => {
                 debug_assert_eq!(map.len(), out_len);
                 fill_planes(out_len, out_pixels, |p, plane| {
                     let src = &map[p * out_pixels..][..out_pixels];

@@ -63,6 +63,11 @@ fn padding_of(conv: &Conv2d) -> [usize; 2] {
     padding
 }
 
+/// Stride 1, symmetric zero `padding` (rows, cols): every GRU convolution's options.
+fn conv_options([ph, pw]: [usize; 2]) -> ConvOptions<2> {
+    ConvOptions::new_with_padding([1, 1], [(ph, ph), (pw, pw)], [1, 1], 1)
+}
+
 impl PassOperands {
     /// The pass over the whole input: stacked weights, the biases as offsets.
     pub fn whole(convz: &Conv2d, convr: &Conv2d, convq: &Conv2d) -> Self {
@@ -112,13 +117,11 @@ impl PassOperands {
             let Offset::Bias(bias) = bias else {
                 unreachable!("whole() gives biases")
             };
-            let [ph, pw] = padding;
-            let options = ConvOptions::new_with_padding([1, 1], [(ph, ph), (pw, pw)], [1, 1], 1);
             Offset::Map(conv2d_op(
                 fixed.clone(),
                 part(w, hidden, hidden + fixed_channels),
                 bias,
-                options,
+                conv_options(padding),
             ))
         };
         PassOperands {
@@ -133,8 +136,7 @@ impl PassOperands {
     /// `weight` ∗ `x` + `offset` with this pass's padding, as burn tensor operations
     /// (differentiable; every backend).
     pub fn conv(&self, x: Tensor<4>, weight: Tensor<4>, offset: &Offset) -> Tensor<4> {
-        let [ph, pw] = self.padding;
-        let options = ConvOptions::new_with_padding([1, 1], [(ph, ph), (pw, pw)], [1, 1], 1);
+        let options = conv_options(self.padding);
         match offset {
             Offset::Bias(bias) => conv2d_op(x, weight, bias.clone(), options),
             Offset::Map(map) => conv2d_op(x, weight, None, options) + map.clone(),

@@ -1,5 +1,5 @@
-//! Convolution + ReLU on LibTorch tensors (inference), and a burn `Conv2d`'s geometry and
-//! parameters in LibTorch's terms (shared with `tch_gru`).
+//! Convolution + ReLU on LibTorch tensors (inference), with a burn `Conv2d`'s geometry and
+//! parameters in LibTorch's terms.
 //!
 //! Why it exists: through burn a ReLU after a convolution allocates and writes a second
 //! full-size tensor (38 MB per activation in LEAR's full-resolution VGG trunk); here it runs in
@@ -14,7 +14,7 @@ use crate::tch_tensor::{from_tch, tch_of};
 
 /// Symmetric padding (rows, cols) and stride of `conv`, if LibTorch's conv2d can express it
 /// (ungrouped, undilated, explicit symmetric or no padding).
-pub(crate) fn geometry(conv: &Conv2d) -> Option<([i64; 2], [i64; 2])> {
+fn geometry(conv: &Conv2d) -> Option<([i64; 2], [i64; 2])> {
     let (top, left, bottom, right) = match conv.padding {
         PaddingConfig2d::Explicit(top, left, bottom, right) => (top, left, bottom, right),
         PaddingConfig2d::Valid => (0, 0, 0, 0),
@@ -30,7 +30,7 @@ pub(crate) fn geometry(conv: &Conv2d) -> Option<([i64; 2], [i64; 2])> {
 }
 
 /// `conv`'s weight and bias as LibTorch tensors.
-pub(crate) fn parameters(conv: &Conv2d) -> Option<(tch::Tensor, Option<tch::Tensor>)> {
+fn parameters(conv: &Conv2d) -> Option<(tch::Tensor, Option<tch::Tensor>)> {
     let weight = tch_of(&conv.weight.val())?;
     let bias = match &conv.bias {
         Some(b) => Some(tch_of(&b.val())?),
