@@ -18,7 +18,7 @@
 #   cargo test -p lear-net --no-default-features --features tch --lib --tests [ARGS]
 # with the environment below (ARGS as for `cargo test`; naming targets drops `--lib --tests`).
 # Built without `flex`, every test of lear-net (unit, gradient check, and the parity tests
-# against ../shared/fixtures/parity at the tolerances of its README) runs on LibTorch's CPU
+# against fixtures/parity at the tolerances of its README) runs on LibTorch's CPU
 # device: tests/common picks the backend from the `tch` feature. To see the max |diff| of every
 # checked tensor:
 #   scripts/build-tch.sh test --test parity_evloc --test parity_lear -- --nocapture

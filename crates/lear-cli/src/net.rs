@@ -75,7 +75,7 @@ mod tests {
     fn formula_checkpoint() -> PathBuf {
         let dir = std::env::var_os("LEAR_PARITY_FIXTURE")
             .map(PathBuf::from)
-            .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/fixtures/parity")));
+            .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/parity")));
         let path = dir.join("evloc_formula.pth");
         assert!(path.is_file(), "missing parity fixture {} (set LEAR_PARITY_FIXTURE)", path.display());
         path

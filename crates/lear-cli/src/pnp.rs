@@ -1,4 +1,4 @@
-//! `lear pnp`: solve the PnP anchor problems (`shared/anchors/pnp`) with `lear-pnp` and write the
+//! `lear pnp`: solve the PnP anchor problems (`fixtures/pnp-anchor`) with `lear-pnp` and write the
 //! harness's results CSV, so `summarize.py` compares it with PoseLib (pnp.md §5).
 
 use std::path::{Path, PathBuf};

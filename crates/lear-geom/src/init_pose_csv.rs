@@ -181,10 +181,12 @@ pub(crate) mod tests {
     use super::*;
     use crate::perturbation::{Perturbation, PerturbationRange};
     use rand::SeedableRng;
+    use std::path::Path;
 
-    /// The shipped CSVs (`/work/shared/data/test_set_init_pose`), overridable by
-    /// `LEAR_INIT_POSE_DIR`.
-    pub(crate) fn shipped_dir() -> PathBuf {
+    /// The authors' CSVs (`test_set_init_pose/{M3ED,DSEC,MVSEC}`): `$LEAR_INIT_POSE_DIR`, else
+    /// `../shared/data/test_set_init_pose` beside the clone. They are not the project's to ship,
+    /// so a test that needs them prints one line and is skipped where neither folder exists.
+    pub(crate) fn authors_dir(test: &str) -> Option<PathBuf> {
         let dir = std::env::var_os("LEAR_INIT_POSE_DIR")
             .map(PathBuf::from)
             .unwrap_or_else(|| {
@@ -193,12 +195,56 @@ pub(crate) mod tests {
                     "/../../../shared/data/test_set_init_pose"
                 ))
             });
-        assert!(
-            dir.is_dir(),
-            "missing fixture folder {} (set LEAR_INIT_POSE_DIR to the shipped test_set_init_pose folder)",
-            dir.display()
-        );
-        dir
+        if dir.is_dir() {
+            Some(dir)
+        } else {
+            // Straight to the stream, not `println!`: libtest captures the macros of passing
+            // tests, and a skip must be seen in the run's output.
+            let _ = writeln!(
+                std::io::stderr(),
+                "skipped {test}: the authors' init-pose CSVs are not at {} (set LEAR_INIT_POSE_DIR)",
+                dir.display()
+            );
+            None
+        }
+    }
+
+    /// `n` rows sampled the official way (§5.1) at `range`, written as the authors' files are:
+    /// CRLF line ends, the official header.
+    pub(crate) fn write_generated_csv(
+        path: &Path,
+        n: usize,
+        range: &PerturbationRange,
+        seed: u64,
+    ) -> Vec<InitPoseRow> {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+        let rows: Vec<InitPoseRow> = (0..n)
+            .map(|id| InitPoseRow {
+                id,
+                perturbation: Perturbation::sample(range, &mut rng),
+            })
+            .collect();
+        write_init_pose_csv(path, &rows).expect("write");
+        let lf = std::fs::read_to_string(path).expect("read back");
+        assert!(!lf.contains('\r'));
+        std::fs::write(path, lf.replace('\n', "\r\n")).expect("rewrite with CRLF");
+        rows
+    }
+
+    /// Every row inside the sampler's ranges (|t_xy| ≤ max_t, |tz| ≤ 0.1 m, |r| ≤ max_r).
+    fn assert_in_sampler_range(path: &Path, rows: &[InitPoseRow], max_t: f64, max_r_deg: f64) {
+        let max_r = max_r_deg * crate::perturbation::LEGACY_PI / 180.0 + 1e-12;
+        for row in rows {
+            let p = row.perturbation;
+            assert!(
+                p.tx.abs() <= max_t && p.ty.abs() <= max_t && p.tz.abs() <= 0.1,
+                "{path:?} {row:?}"
+            );
+            assert!(
+                p.rx.abs() <= max_r && p.ry.abs() <= max_r && p.rz.abs() <= max_r,
+                "{path:?} {row:?}"
+            );
+        }
     }
 
     #[test]
@@ -274,11 +320,41 @@ pub(crate) mod tests {
         );
     }
 
-    /// Every shipped file parses (CRLF line ends), with the row counts of lear-reference.md §5.2
-    /// and values inside the sampler's ranges (|t_xy| ≤ max_t, |tz| ≤ 0.1 m, |r| ≤ 5°).
+    /// Files in the authors' form (CRLF line ends, official header) parse to exactly the rows
+    /// written, and the official sampler keeps every value inside its ranges, at both of the
+    /// authors' translation ranges.
     #[test]
-    fn reads_the_shipped_csvs() {
-        let dir = shipped_dir();
+    fn reads_generated_csvs_in_the_authors_form() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        for (max_t, n, seed) in [(0.5, 420, 1), (2.0, 119, 2)] {
+            let range = PerturbationRange {
+                max_r_deg: 5.0,
+                max_t,
+            };
+            let path = dir.path().join(format!("test_RT_seq_sim_5.00_{max_t:.2}.csv"));
+            let written = write_generated_csv(&path, n, &range, seed);
+            let text = std::fs::read_to_string(&path).expect("read");
+            assert_eq!(text.matches("\r\n").count(), n + 1);
+            let rows = read_init_pose_csv(&path).expect("CRLF CSV parses");
+            assert_eq!(rows.len(), n);
+            for (r, w) in rows.iter().zip(&written) {
+                assert_eq!(r.id, w.id);
+                let (a, b) = (r.perturbation, w.perturbation);
+                for (x, y) in [(a.tx, b.tx), (a.ty, b.ty), (a.tz, b.tz), (a.rx, b.rx), (a.ry, b.ry), (a.rz, b.rz)] {
+                    assert!((x - y).abs() <= 1e-15 * y.abs().max(1.0), "{x} vs {y}");
+                }
+            }
+            assert_in_sampler_range(&path, &rows, max_t, 5.0);
+        }
+    }
+
+    /// Every one of the authors' files parses (CRLF line ends), with the row counts of
+    /// lear-reference.md §5.2 and values inside the sampler's ranges.
+    #[test]
+    fn reads_the_authors_csvs() {
+        let Some(dir) = authors_dir("reads_the_authors_csvs") else {
+            return;
+        };
         let expected_rows = [
             ("M3ED/test_RT_seq_falcon_indoor_flight_3_5.00_0.50.csv", 420),
             (
@@ -299,24 +375,13 @@ pub(crate) mod tests {
         for sub in ["M3ED", "DSEC", "MVSEC"] {
             for entry in std::fs::read_dir(dir.join(sub)).expect("dataset folder") {
                 let path = entry.expect("dir entry").path();
-                let rows = read_init_pose_csv(&path).expect("shipped CSV parses");
+                let rows = read_init_pose_csv(&path).expect("authors' CSV parses");
                 let max_t = if path.to_string_lossy().ends_with("_2.00.csv") {
                     2.0
                 } else {
                     0.5
                 };
-                let max_r = 5.0 * crate::perturbation::LEGACY_PI / 180.0 + 1e-12;
-                for row in &rows {
-                    let p = row.perturbation;
-                    assert!(
-                        p.tx.abs() <= max_t && p.ty.abs() <= max_t && p.tz.abs() <= 0.1,
-                        "{path:?} {row:?}"
-                    );
-                    assert!(
-                        p.rx.abs() <= max_r && p.ry.abs() <= max_r && p.rz.abs() <= max_r,
-                        "{path:?} {row:?}"
-                    );
-                }
+                assert_in_sampler_range(&path, &rows, max_t, 5.0);
                 files += 1;
             }
         }

@@ -148,13 +148,9 @@ mod tests {
         );
     }
 
-    /// On a shipped CSV the bias of a perfect correction has the documented median (about
-    /// 2.2–2.7 cm per sequence, lear-reference.md §9).
-    #[test]
-    fn shipped_csv_bias_median() {
-        let dir = crate::init_pose_csv::tests::shipped_dir();
-        let path = dir.join("M3ED/test_RT_seq_falcon_indoor_flight_3_5.00_0.50.csv");
-        let rows = read_init_pose_csv(&path).expect("shipped CSV");
+    /// The median legacy translation "error" of a perfect correction over a CSV's rows.
+    fn median_legacy_bias_cm(path: &std::path::Path) -> f64 {
+        let rows = read_init_pose_csv(path).expect("init-pose CSV");
         let mut legacy: Vec<f64> = rows
             .iter()
             .map(|r| {
@@ -163,7 +159,35 @@ mod tests {
             })
             .collect();
         legacy.sort_by(f64::total_cmp);
-        let median = legacy[legacy.len() / 2];
+        legacy[legacy.len() / 2]
+    }
+
+    /// On rows sampled the official way (5°, 0.5 m) the bias of a perfect correction has the
+    /// documented median (about 2.2–2.7 cm per sequence, lear-reference.md §9).
+    #[test]
+    fn generated_csv_bias_median() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        for seed in [3, 4, 5] {
+            let path = dir.path().join(format!("test_RT_seq_sim{seed}_5.00_0.50.csv"));
+            crate::init_pose_csv::tests::write_generated_csv(
+                &path,
+                420,
+                &crate::perturbation::PerturbationRange::default(),
+                seed,
+            );
+            let median = median_legacy_bias_cm(&path);
+            assert!((2.0..3.0).contains(&median), "seed {seed}: median legacy bias {median} cm");
+        }
+    }
+
+    /// The same on one of the authors' files, where they are present.
+    #[test]
+    fn authors_csv_bias_median() {
+        let Some(dir) = crate::init_pose_csv::tests::authors_dir("authors_csv_bias_median") else {
+            return;
+        };
+        let median =
+            median_legacy_bias_cm(&dir.join("M3ED/test_RT_seq_falcon_indoor_flight_3_5.00_0.50.csv"));
         assert!(
             (2.0..3.0).contains(&median),
             "median legacy bias {median} cm"

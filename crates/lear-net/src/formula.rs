@@ -1,4 +1,4 @@
-//! Deterministic "formula-v1" weights of the parity fixture (shared/fixtures/parity/README.md,
+//! Deterministic "formula-v1" weights of the parity fixture (fixtures/parity/README.md,
 //! "Formula weights"): every state-dict entry is a function of its official key and flat index,
 //! so PyTorch and Rust models can be filled identically without shipping weights.
 //!

@@ -1,4 +1,4 @@
-//! EVLoc parity against the official PyTorch model (shared/fixtures/parity/README.md):
+//! EVLoc parity against the official PyTorch model (fixtures/parity/README.md):
 //! formula weights by name, `.pth` import, and every stored intermediate, free-running and
 //! teacher-forced, within the README's recommended tolerances. Sizes and the iteration count
 //! come from the fixture, the folder from `LEAR_PARITY_FIXTURE`.

@@ -1,4 +1,4 @@
-//! LEAR parity against the official PyTorch `Backbone_Edge_FF` (shared/fixtures/parity/README.md):
+//! LEAR parity against the official PyTorch `Backbone_Edge_FF` (fixtures/parity/README.md):
 //! formula weights by name, and every stored intermediate (encoders, edge features, context,
 //! first lookup and enhancement, first warp, per-iteration states teacher-forced from the
 //! fixture's previous state, flows, edge logits and probabilities) within the README's

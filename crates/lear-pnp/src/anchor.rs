@@ -1,4 +1,4 @@
-//! The PnP anchor harness's problem files and metrics (`shared/anchors/pnp/README.md`): the
+//! The PnP anchor harness's problem files and metrics (`fixtures/pnp-anchor/README.md`): the
 //! `.pnp` binary format (version 1), the `problems.csv` manifest, and the rotation / camera-centre
 //! errors of the results CSV.
 

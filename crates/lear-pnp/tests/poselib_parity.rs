@@ -2,8 +2,8 @@
 //! our solver with LEAR's exact options must reproduce PoseLib's `poselib_lear_exact` row (same
 //! sampler and loop ⇒ same iterations and inliers, pose equal to rounding).
 //!
-//! Reads the recorded PoseLib results from `shared/anchors/pnp/results/` (override the folder
-//! with `LEAR_PNP_ANCHOR_RESULTS`).
+//! Reads the problem and PoseLib's recorded results from the repository's `fixtures/pnp-anchor/`
+//! (its README says how they were made; `LEAR_PNP_ANCHOR_RESULTS` overrides the results folder).
 
 use std::path::PathBuf;
 
@@ -14,11 +14,11 @@ const PROBLEM: &str = "n500_o80_s3_004";
 
 fn poselib_row() -> Vec<(String, String)> {
     let dir = std::env::var_os("LEAR_PNP_ANCHOR_RESULTS").map(PathBuf::from).unwrap_or_else(|| {
-        PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/anchors/pnp/results"))
+        PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/pnp-anchor/results"))
     });
     let path = dir.join("poselib_lear_exact.csv");
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
-        panic!("missing {} ({e}); set LEAR_PNP_ANCHOR_RESULTS to shared/anchors/pnp/results", path.display())
+        panic!("missing {} ({e}); set LEAR_PNP_ANCHOR_RESULTS to a folder holding poselib_lear_exact.csv", path.display())
     });
     let mut lines = text.lines();
     let header: Vec<String> = lines.next().expect("header line").split(',').map(String::from).collect();
@@ -36,7 +36,7 @@ fn field(row: &[(String, String)], name: &str) -> f64 {
 
 #[test]
 fn matches_poselib_on_an_anchor_problem() {
-    let path = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/")).join(format!("{PROBLEM}.pnp"));
+    let path = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/pnp-anchor/")).join(format!("{PROBLEM}.pnp"));
     let p = anchor::read_problem(&path).expect("fixture");
     let [f, _, cx, cy] = p.calib;
     let r = estimate_absolute_pose(&p.points2d, &p.points3d, &Camera::SimplePinhole { f, cx, cy }, &PnpOptions::lear_exact())

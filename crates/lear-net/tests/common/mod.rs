@@ -1,4 +1,4 @@
-//! Helpers for the parity tests against `shared/fixtures/parity` (its README: formula weights,
+//! Helpers for the parity tests against `fixtures/parity` (its README: formula weights,
 //! tensor names, tolerances). Shared by the EVLoc and LEAR parity tests.
 #![allow(dead_code)] // each test binary uses a different subset
 
@@ -35,14 +35,14 @@ pub const BACKEND: &str = if cfg!(feature = "tch") {
     "flex"
 };
 
-/// The fixture folder: `$LEAR_PARITY_FIXTURE`, else `shared/fixtures/parity` beside the repository.
+/// The fixture folder: `$LEAR_PARITY_FIXTURE`, else the repository's `fixtures/parity`.
 pub fn fixture_dir() -> PathBuf {
     std::env::var_os("LEAR_PARITY_FIXTURE")
         .map(PathBuf::from)
         .unwrap_or_else(|| {
             PathBuf::from(concat!(
                 env!("CARGO_MANIFEST_DIR"),
-                "/../../../shared/fixtures/parity"
+                "/../../fixtures/parity"
             ))
         })
 }
