@@ -1,0 +1,158 @@
+//! A *frame*: one GT pose of a sequence with everything the networks' inputs are made from
+//! (lear-reference.md §4, §6, §7): the time, the local map in the camera frame at the GT pose,
+//! the raw event frame, the GT pose and the intrinsics at the event frame's resolution.
+//!
+//! [`M3edFrames`] builds frames from a raw M3ED-layout sequence (what `lear localize` and
+//! `lear prepare` read); [`crate::prepared::PreparedSequence`] reads them back from a prepared
+//! dataset. Frames are numbered by their GT pose n in `<seq>_pose_gt.h5`: the official tools'
+//! `event_frame_{n−1}` / `point_cloud_{n}` pair is frame n here (§6.2, §7.2).
+
+use lear_geom::PinholeCamera;
+use nalgebra::{Isometry3, Point3};
+
+use crate::error::Result;
+use crate::event_frame::{EventFrameOptions, EventFrameStats, event_frame};
+use crate::local_map::{BucketedMap, MapRange};
+use crate::m3ed::{Camera, M3edSequence};
+
+/// One GT pose of a sequence, ready to be turned into samples.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Frame {
+    /// The sequence name.
+    pub sequence: String,
+    /// The camera the frame was built for.
+    pub camera_side: Camera,
+    /// The GT pose index n.
+    pub index: usize,
+    /// The frame time (the window's end), µs.
+    pub t_us: i64,
+    /// Pinhole intrinsics and size of the event frame (half resolution for M3ED: the file's
+    /// intrinsics / 2, 640×360).
+    pub camera: PinholeCamera,
+    /// The local map in the camera frame at the GT pose, metres (§7.1).
+    pub points: Vec<Point3<f32>>,
+    /// The raw 2×H×W event frame (channel 0 ON, 1 OFF), before the loader's normalisation.
+    pub event_frame: lear_events::Frame,
+    /// `Cn_T_C0`: the first left camera into this frame's camera.
+    pub cam_from_cam0: Isometry3<f64>,
+}
+
+/// A sequence that frames can be built from: what `lear prepare` needs of a reader. M3ED
+/// ([`M3edFrames`]) implements it; every other dataset reader does the same, so preparation,
+/// resumption and the prepared format are shared.
+pub trait FrameSource: Sync {
+    /// The sequence name.
+    fn sequence_name(&self) -> &str;
+    /// The camera the frames are built for.
+    fn camera_side(&self) -> Camera;
+    /// Number of GT poses (the N of the margin rule, lear-reference.md §7.2).
+    fn pose_count(&self) -> usize;
+    /// The GT indices whose frames the official tools build, ascending.
+    fn frame_indices(&self) -> Vec<usize>;
+    /// Frame `n`, or an error naming the file and the frame.
+    fn frame(&self, n: usize) -> Result<(Frame, EventFrameStats)>;
+    /// Where the frames come from, for the prepared file's `source` attribute.
+    fn source(&self) -> String;
+    /// The local-map crop, as a word (`indoor`, `outdoor`, or how the reader makes its maps).
+    fn range_name(&self) -> String;
+    /// How event frames are made.
+    fn event_options(&self) -> EventFrameOptions;
+}
+
+/// Builds [`Frame`]s from an opened M3ED sequence.
+pub struct M3edFrames {
+    /// The sequence.
+    pub sequence: M3edSequence,
+    map: BucketedMap,
+    /// The local-map crop.
+    pub range: MapRange,
+    /// How event frames are made.
+    pub events: EventFrameOptions,
+}
+
+impl M3edFrames {
+    /// Prepares `sequence` for frame building (buckets its map once).
+    pub fn new(sequence: M3edSequence, range: MapRange, events: EventFrameOptions) -> Self {
+        let map = BucketedMap::new(sequence.map.clone());
+        M3edFrames { sequence, map, range, events }
+    }
+
+    /// Number of GT poses (frame indices are `0..len()`; frame 0 has no events before it).
+    pub fn len(&self) -> usize {
+        self.sequence.poses.len()
+    }
+
+    /// Whether the sequence has no GT pose.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The camera of the event frames.
+    pub fn camera(&self) -> PinholeCamera {
+        let [fx, fy, cx, cy] = self.sequence.calib.intrinsics;
+        let (w, h) = self.sequence.calib.resolution;
+        let (fw, fh) = self.events.frame_size(w, h);
+        let s = if self.events.half_resolution { 0.5 } else { 1.0 };
+        PinholeCamera::new(fx * s, fy * s, cx * s, cy * s, fw, fh)
+    }
+
+    /// The local map of GT pose `n` in the camera frame (§7.1).
+    pub fn local_map(&self, n: usize) -> Vec<Point3<f32>> {
+        self.map.local_map(&self.sequence.poses.lidar_from_map[n], &self.sequence.cam_from_lidar(), self.range)
+    }
+
+    /// Frame `n`. Errors name the file and the frame (no events in the window, a pose past the
+    /// event stream).
+    pub fn frame(&self, n: usize) -> Result<(Frame, EventFrameStats)> {
+        FrameSource::frame(self, n)
+    }
+}
+
+impl FrameSource for M3edFrames {
+    fn sequence_name(&self) -> &str {
+        &self.sequence.files.sequence
+    }
+
+    fn camera_side(&self) -> Camera {
+        self.sequence.camera
+    }
+
+    fn pose_count(&self) -> usize {
+        self.len()
+    }
+
+    /// GT poses 1..=N−2: the official `event2frame.py` builds frames i = 0..N−3 at poses i + 1.
+    fn frame_indices(&self) -> Vec<usize> {
+        (1..self.len().saturating_sub(1)).collect()
+    }
+
+    fn source(&self) -> String {
+        self.sequence.files.data.parent().map(|p| p.display().to_string()).unwrap_or_default()
+    }
+
+    fn range_name(&self) -> String {
+        format!("{:?}", self.range).to_lowercase()
+    }
+
+    fn event_options(&self) -> EventFrameOptions {
+        self.events
+    }
+
+    fn frame(&self, n: usize) -> Result<(Frame, EventFrameStats)> {
+        let t_us = self.sequence.frame_time_us(n)?;
+        let (event_frame, stats) = event_frame(&self.sequence.events, t_us, n, &self.events)?;
+        let seq = &self.sequence;
+        let cam_from_left = seq.calib.left_from_cam.inverse();
+        let frame = Frame {
+            sequence: seq.files.sequence.clone(),
+            camera_side: seq.camera,
+            index: n,
+            t_us,
+            camera: self.camera(),
+            points: self.local_map(n),
+            event_frame,
+            cam_from_cam0: cam_from_left * seq.poses.cam_from_cam0[n],
+        };
+        Ok((frame, stats))
+    }
+}

@@ -1,0 +1,205 @@
+//! The batch loader: samples of one split built by background threads, in a fixed order, so
+//! the trainer never waits on the CPU and a run is reproducible whatever the thread count.
+//!
+//! Every random draw of sample j of epoch e (crop, augmentation, perturbation) comes from its
+//! own generator seeded by (seed, epoch, j); the order of an epoch is a seeded shuffle. Test
+//! samples take their perturbations from the init-pose rows given for their sequence (§5.2)
+//! and the centre crop (§4.8).
+
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
+use std::thread::JoinHandle;
+
+use lear_depth::CropWindow;
+use lear_geom::{Perturbation, PerturbationRange};
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand_pcg::Pcg64;
+
+use crate::augment::{AugmentOptions, Augmentation, augment};
+use crate::dataset::{Dataset, FrameRef};
+use crate::error::{DataError, Result};
+use crate::prepared::PreparedSequence;
+use crate::sample::{Sample, SampleOptions, Targets, build_sample};
+
+/// How the loader draws samples.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Draw {
+    /// Training: shuffled, random crop, augmentation, a fresh perturbation per sample.
+    Train {
+        /// The perturbation range (§5.1).
+        perturbation: PerturbationRange,
+        /// The augmentation.
+        augment: AugmentOptions,
+    },
+    /// Evaluation: dataset order, centre crop, the given perturbation per sequence and
+    /// position (the rows of its init-pose CSV); a sequence without rows gets seeded draws.
+    Eval {
+        /// Perturbations per sequence name, in test-frame order.
+        init_poses: HashMap<String, Vec<Perturbation>>,
+        /// The range of the seeded draws for sequences without rows.
+        fallback: PerturbationRange,
+    },
+}
+
+/// Loader settings.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LoaderConfig {
+    /// Samples per batch (the last batch may be smaller).
+    pub batch_size: usize,
+    /// Base seed.
+    pub seed: u64,
+    /// Epoch number (changes the shuffle and every draw).
+    pub epoch: u64,
+    /// Background threads building batches.
+    pub workers: usize,
+    /// Batches each worker may have ready ahead of the consumer.
+    pub prefetch: usize,
+    /// Sample settings.
+    pub sample: SampleOptions,
+    /// GT or inputs only.
+    pub targets: Targets,
+    /// How samples are drawn.
+    pub draw: Draw,
+}
+
+/// A generator for sample `j` of `epoch`, independent of thread scheduling.
+pub fn sample_rng(seed: u64, epoch: u64, j: u64) -> Pcg64 {
+    let mix = seed ^ epoch.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ j.wrapping_mul(0xD1B5_4A32_D192_ED03);
+    Pcg64::seed_from_u64(mix)
+}
+
+struct Job {
+    sequences: Vec<Arc<PreparedSequence>>,
+    frames: Vec<FrameRef>,
+    /// Position of each frame within its sequence's test frames (Eval).
+    positions: Vec<usize>,
+    config: LoaderConfig,
+}
+
+impl Job {
+    fn sample(&self, j: usize) -> Result<Sample> {
+        let f = self.frames[j];
+        let seq = &self.sequences[f.sequence];
+        let mut frame = seq.frame(f.row)?;
+        let mut rng = sample_rng(self.config.seed, self.config.epoch, j as u64);
+        let o = &self.config.sample;
+        let (w, h) = (frame.camera.width, frame.camera.height);
+        let crop_err = |e: lear_depth::CropError| DataError::Sample { sequence: frame_name(seq), frame: seq.index[f.row], what: e.to_string() };
+        let (perturbation, crop) = match &self.config.draw {
+            Draw::Train { perturbation, augment: aug_opts } => {
+                let crop = CropWindow::random_train(&mut rng, w, h, o.crop_width, o.crop_height).map_err(crop_err)?;
+                let aug = Augmentation::sample(aug_opts, &mut rng);
+                frame = augment(&frame, &aug, aug_opts.mirror_cx);
+                (Perturbation::sample(perturbation, &mut rng), crop)
+            }
+            Draw::Eval { init_poses, fallback } => {
+                let crop = CropWindow::centre_test(w, h, o.crop_width, o.crop_height).map_err(crop_err)?;
+                let p = match init_poses.get(&seq.meta.sequence) {
+                    Some(rows) => *rows.get(self.positions[j]).ok_or_else(|| DataError::Sample {
+                        sequence: frame_name(seq),
+                        frame: seq.index[f.row],
+                        what: format!("the init-pose rows end at {}, this is test frame {}", rows.len(), self.positions[j]),
+                    })?,
+                    None => Perturbation::sample(fallback, &mut rng),
+                };
+                (p, crop)
+            }
+        };
+        build_sample(&frame, &perturbation, crop, o, self.config.targets)
+    }
+}
+
+fn frame_name(seq: &PreparedSequence) -> String {
+    format!("{} ({})", seq.meta.sequence, seq.meta.camera.name())
+}
+
+/// Batches of one split, built ahead by worker threads. Iterating yields batches in order.
+pub struct Loader {
+    receivers: Vec<Receiver<Result<Vec<Sample>>>>,
+    handles: Vec<JoinHandle<()>>,
+    next: usize,
+    batches: usize,
+}
+
+impl Loader {
+    /// Starts the workers on `frames` of `dataset` (a split's frame list).
+    pub fn new(dataset: &Dataset, frames: &[FrameRef], config: LoaderConfig) -> Result<Self> {
+        if config.batch_size == 0 || config.workers == 0 {
+            return Err(DataError::Invalid { path: "loader".into(), what: "batch size and workers must be positive".into() });
+        }
+        let mut order: Vec<usize> = (0..frames.len()).collect();
+        if matches!(config.draw, Draw::Train { .. }) {
+            order.shuffle(&mut sample_rng(config.seed, config.epoch, u64::MAX));
+        }
+        // Position of each frame among its sequence's frames (the init-pose CSV row), in
+        // dataset order.
+        let mut seen: HashMap<String, usize> = HashMap::new();
+        let positions_in_order: Vec<usize> = frames
+            .iter()
+            .map(|f| {
+                let c = seen.entry(dataset.sequences[f.sequence].meta.sequence.clone()).or_default();
+                *c += 1;
+                *c - 1
+            })
+            .collect();
+        let job = Arc::new(Job {
+            sequences: dataset.sequences.clone(),
+            frames: order.iter().map(|&i| frames[i]).collect(),
+            positions: order.iter().map(|&i| positions_in_order[i]).collect(),
+            config: config.clone(),
+        });
+        let batches = frames.len().div_ceil(config.batch_size);
+        let mut receivers = Vec::new();
+        let mut handles = Vec::new();
+        for w in 0..config.workers.min(batches.max(1)) {
+            let (tx, rx): (SyncSender<Result<Vec<Sample>>>, _) = sync_channel(config.prefetch.max(1));
+            let job = Arc::clone(&job);
+            let stride = config.workers.min(batches.max(1));
+            handles.push(std::thread::spawn(move || {
+                let b_size = job.config.batch_size;
+                for b in (w..batches).step_by(stride) {
+                    let range = b * b_size..((b + 1) * b_size).min(job.frames.len());
+                    let batch: Result<Vec<Sample>> = range.map(|j| job.sample(j)).collect();
+                    if tx.send(batch).is_err() {
+                        return; // the loader was dropped
+                    }
+                }
+            }));
+            receivers.push(rx);
+        }
+        Ok(Loader { receivers, handles, next: 0, batches })
+    }
+
+    /// Number of batches.
+    pub fn len(&self) -> usize {
+        self.batches
+    }
+
+    /// Whether there is no batch.
+    pub fn is_empty(&self) -> bool {
+        self.batches == 0
+    }
+}
+
+impl Iterator for Loader {
+    type Item = Result<Vec<Sample>>;
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.next >= self.batches {
+            return None;
+        }
+        let rx = &self.receivers[self.next % self.receivers.len()];
+        self.next += 1;
+        Some(rx.recv().unwrap_or_else(|_| Err(DataError::Invalid { path: "loader".into(), what: "a worker thread died".into() })))
+    }
+}
+
+impl Drop for Loader {
+    fn drop(&mut self) {
+        self.receivers.clear(); // unblocks workers waiting to send
+        for h in self.handles.drain(..) {
+            let _ = h.join();
+        }
+    }
+}
