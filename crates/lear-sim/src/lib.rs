@@ -10,7 +10,7 @@
 //! - [`rig`]: the EVK4-like camera and the camera–LiDAR extrinsic (§1.2).
 //! - [`render`]: rayon-parallel ray casting of intensity and depth (§5.4).
 //! - [`esim`]: the ESIM-style event simulator on log intensity (§5.1–§5.3).
-//! - [`lidar`]: the spinning LiDAR and the voxel-downsampled global map in L0 (§5.5).
+//! - [`lidar`]: the spinning LiDAR and the global map in L0: per-sweep voxel grids, concatenated (§1.5, §5.5).
 //! - [`sequence`]: one whole sequence: adaptive frame sampling, events, LiDAR map, GT poses (§5.6).
 //! - [`m3ed_writer`]: the `<seq>_data.h5`, `<seq>_pose_gt.h5`, `<seq>_global.pcd` files (§1).
 //! - [`preview`]: the preview PNG: frame, event image, bird's-eye map with the trajectory.
@@ -33,7 +33,7 @@ pub mod trajectory;
 pub use esim::{Esim, EsimConfig, SimEvent, log_frame};
 pub use intersect::{Hit, World};
 pub use m3ed_writer::{M3edPaths, M3edWriter, WriteError};
-pub use lidar::{LidarConfig, LidarPoint, VoxelMap};
+pub use lidar::{GlobalMap, LidarConfig, LidarPoint, VoxelMap, voxel_downsample};
 pub use presets::{PRESETS, preset};
 pub use preview::preview_image;
 pub use render::{Frame, RenderOptions, Renderer};

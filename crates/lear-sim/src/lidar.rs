@@ -1,12 +1,20 @@
-//! Spinning multi-beam LiDAR simulation and the global map (data-formats.md §5.5).
+//! Spinning multi-beam LiDAR simulation and the global map (data-formats.md §1.5, §5.5).
 //!
 //! An OS1-64-like scanner: 64 beams at elevations spread evenly over the vertical field of view,
 //! `columns` azimuth steps per sweep at 10 Hz. Each column is fired at its own time, from the
 //! platform's pose at that time (the sensor moves during a sweep); ranges get Gaussian noise.
-//! Points are expressed in the map frame L0 (the LiDAR frame at the first ground-truth pose, like
-//! FasterLIO's world frame, data-formats.md §1.5) and voxel-downsampled: each voxel keeps the
-//! measured point nearest to its centre (as FasterLIO's incremental map does), so every map point
-//! is a real measurement and lies on a surface within the range noise.
+//!
+//! The global map is built as M3ED's `<seq>_global.pcd` is ([`GlobalMap`]): each sweep is
+//! voxel-downsampled on its own at [`LidarConfig::voxel_m`] (FasterLIO's per-scan filter, 0.2 m,
+//! applied in the LiDAR frame at the start of the sweep), moved into the map frame L0 (the LiDAR
+//! frame at the first ground-truth pose, FasterLIO's world frame) and appended: the map is the
+//! concatenation of every scan in sweep order, with no global downsampling, so every surface is
+//! seen by tens of scans and the map's density grows with the sequence's length. Each voxel keeps
+//! the measured point nearest to its centre ([`VoxelMap`], the rule of FasterLIO's incremental
+//! map; the PCL `VoxelGrid` of its scan filter keeps the centroid instead), so every map point is
+//! a real measurement and lies on a surface within the range noise. A positive
+//! [`LidarConfig::map_voxel_m`] adds a global voxel filter over the concatenation to bound the
+//! map's size; that departs from M3ED.
 
 use std::collections::HashMap;
 
@@ -39,8 +47,15 @@ pub struct LidarConfig {
     pub max_range_m: f64,
     /// Standard deviation of the range noise, m.
     pub range_sigma_m: f64,
-    /// Voxel size of the global map, m (FasterLIO: 0.2).
+    /// Voxel size of the per-sweep filter, m (FasterLIO's scan filter: 0.2): each sweep keeps
+    /// one point per voxel of its own LiDAR frame before it joins the map.
     pub voxel_m: f64,
+    /// Voxel size of an optional global filter over the concatenated sweeps, m. 0 (the default)
+    /// means none: the map is every downsampled sweep, like M3ED's `<seq>_global.pcd`. A positive
+    /// value keeps one point per voxel of L0 (the one nearest the centre, ordered by voxel) to
+    /// bound the map's size on long sequences; this departs from M3ED, and a value ≥ `voxel_m`
+    /// gives a map about as sparse as a single grid (far sparser than M3ED's).
+    pub map_voxel_m: f64,
 }
 
 impl Default for LidarConfig {
@@ -55,6 +70,7 @@ impl Default for LidarConfig {
             max_range_m: 120.0,
             range_sigma_m: 0.015,
             voxel_m: 0.2,
+            map_voxel_m: 0.0,
         }
     }
 }
@@ -169,11 +185,83 @@ impl VoxelMap {
     }
 }
 
-/// Moves world-frame points into the map frame: `map_from_world` applied to positions and normals.
-pub fn to_frame(points: Vec<LidarPoint>, map_from_world: &Isometry3<f64>) -> impl Iterator<Item = LidarPoint> + '_ {
+/// Voxel-downsamples one scan at `voxel_m` (the frame is the points'): per voxel, the point
+/// nearest to its centre, ordered by voxel index.
+pub fn voxel_downsample(points: impl IntoIterator<Item = LidarPoint>, voxel_m: f64) -> Vec<LidarPoint> {
+    let mut grid = VoxelMap::new(voxel_m);
+    grid.insert(points);
+    grid.points()
+}
+
+/// The global map in L0, built sweep by sweep as M3ED's `<seq>_global.pcd` is (module docs).
+#[derive(Clone, Debug)]
+pub struct GlobalMap {
+    scan_voxel_m: f64,
+    store: MapStore,
+}
+
+#[derive(Clone, Debug)]
+enum MapStore {
+    /// `map_voxel_m` = 0: the downsampled sweeps, concatenated in order.
+    Concatenated(Vec<LidarPoint>),
+    /// `map_voxel_m` > 0: the global filter, applied as the sweeps arrive. The nearest-to-centre
+    /// rule does not depend on the order the points come in (ties keep the earlier point), so this
+    /// equals filtering the concatenation at the end, without ever holding it.
+    Filtered(VoxelMap),
+}
+
+impl GlobalMap {
+    /// An empty map with `config`'s per-sweep filter (`voxel_m`) and global filter (`map_voxel_m`).
+    pub fn new(config: &LidarConfig) -> GlobalMap {
+        let store = if config.map_voxel_m > 0.0 {
+            MapStore::Filtered(VoxelMap::new(config.map_voxel_m))
+        } else {
+            MapStore::Concatenated(Vec::new())
+        };
+        GlobalMap { scan_voxel_m: config.voxel_m, store }
+    }
+
+    /// Adds one sweep: `points` in the LiDAR frame of the sweep, `map_from_lidar` that frame's
+    /// pose in L0. The sweep is voxel-downsampled in its own frame, then moved into L0.
+    pub fn add_sweep(&mut self, points: impl IntoIterator<Item = LidarPoint>, map_from_lidar: &Isometry3<f64>) {
+        let scan = to_frame(voxel_downsample(points, self.scan_voxel_m), map_from_lidar);
+        match &mut self.store {
+            MapStore::Concatenated(all) => all.extend(scan),
+            MapStore::Filtered(grid) => grid.insert(scan),
+        }
+    }
+
+    /// Number of map points so far.
+    pub fn len(&self) -> usize {
+        match &self.store {
+            MapStore::Concatenated(all) => all.len(),
+            MapStore::Filtered(grid) => grid.len(),
+        }
+    }
+
+    /// Whether the map holds no point.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The map points in L0: the sweeps in order, each in voxel order (`map_voxel_m` = 0), or the
+    /// global filter's points in voxel order.
+    pub fn into_points(self) -> Vec<LidarPoint> {
+        match self.store {
+            MapStore::Concatenated(all) => all,
+            MapStore::Filtered(grid) => grid.points(),
+        }
+    }
+}
+
+/// Moves points into another frame: `to_from_from` applied to positions and normals.
+pub fn to_frame<'a>(
+    points: impl IntoIterator<Item = LidarPoint> + 'a,
+    to_from_from: &'a Isometry3<f64>,
+) -> impl Iterator<Item = LidarPoint> + 'a {
     points.into_iter().map(move |p| LidarPoint {
-        p: map_from_world * p.p,
-        normal: map_from_world.rotation * p.normal,
+        p: to_from_from * p.p,
+        normal: to_from_from.rotation * p.normal,
         intensity: p.intensity,
     })
 }
@@ -192,6 +280,48 @@ mod tests {
         let outside = q.iter().map(|v| v.max(0.0).powi(2)).sum::<f64>().sqrt();
         let inside = q.iter().cloned().fold(f64::NEG_INFINITY, f64::max).min(0.0);
         outside + inside.abs()
+    }
+
+    fn point(x: f64, y: f64, z: f64) -> LidarPoint {
+        LidarPoint { p: Point3::new(x, y, z), normal: Vector3::z(), intensity: (x * 10.0) as f32 }
+    }
+
+    #[test]
+    fn global_map_concatenates_per_sweep_grids_and_filters_on_request() {
+        let mut rng = Pcg64Mcg::seed_from_u64(5);
+        let uniform = rand_distr::Uniform::new(-1.0, 1.0).unwrap();
+        let mut u = || uniform.sample(&mut rng);
+        let sweeps: Vec<Vec<LidarPoint>> = (0..3).map(|_| (0..3000).map(|_| point(u(), u(), 0.3 * u())).collect()).collect();
+        let poses: Vec<Isometry3<f64>> = (0..3)
+            .map(|k| {
+                let k = k as f64;
+                Isometry3::from_parts(Translation3::new(0.13 * k, -0.07 * k, 0.0), UnitQuaternion::from_euler_angles(0.0, 0.0, 0.3 * k))
+            })
+            .collect();
+        let config = LidarConfig { voxel_m: 0.2, ..LidarConfig::default() };
+        let mut map = GlobalMap::new(&config);
+        let mut expected = Vec::new();
+        for (points, pose) in sweeps.iter().zip(&poses) {
+            // Downsampled in the sweep's own frame, then moved: not the same as a grid in the map frame.
+            let mut grid = VoxelMap::new(0.2);
+            grid.insert(points.iter().copied());
+            expected.extend(grid.points().into_iter().map(|p| LidarPoint { p: pose * p.p, normal: pose.rotation * p.normal, ..p }));
+            map.add_sweep(points.iter().copied(), pose);
+        }
+        assert_eq!(map.len(), expected.len());
+        let concatenated = map.into_points();
+        assert_eq!(concatenated, expected);
+        // One grid over the whole map would keep far fewer points.
+        assert!(voxel_downsample(expected.iter().copied(), 0.2).len() * 2 < expected.len());
+        // The global filter, applied as the sweeps arrive, equals filtering the concatenation.
+        let config = LidarConfig { map_voxel_m: 0.05, ..config };
+        let mut filtered = GlobalMap::new(&config);
+        for (points, pose) in sweeps.iter().zip(&poses) {
+            filtered.add_sweep(points.iter().copied(), pose);
+        }
+        let filtered = filtered.into_points();
+        assert_eq!(filtered, voxel_downsample(expected.iter().copied(), 0.05));
+        assert!(filtered.len() < expected.len());
     }
 
     #[test]
@@ -219,16 +349,18 @@ mod tests {
         };
         let config = LidarConfig { columns: 256, range_sigma_m: 0.01, ..LidarConfig::default() };
         let lidar0_from_world = pose(0).inverse();
-        let mut map = VoxelMap::new(config.voxel_m);
+        let mut map = GlobalMap::new(&config);
         for k in 0..3 {
-            let pts = sweep(&world, &config, &pose, k * config.sweep_us, 11, k as u64);
+            let t_us = k * config.sweep_us;
+            let pts = sweep(&world, &config, &pose, t_us, 11, k as u64);
             assert!(pts.len() > 256 * 40, "sweep {k}: only {} returns", pts.len());
-            map.insert(to_frame(pts, &lidar0_from_world));
+            let before = map.len();
+            map.add_sweep(to_frame(pts, &pose(t_us).inverse()), &(lidar0_from_world * pose(t_us)));
+            assert!(map.len() - before > 1000, "sweep {k} added only {} points", map.len() - before);
         }
-        assert!(map.len() > 1000, "{} voxels", map.len());
         let world_from_lidar0 = pose(0);
         let mut on_crate = 0;
-        for point in map.points() {
+        for point in map.into_points() {
             let p_world = world_from_lidar0 * point.p;
             let d = box_surface_distance(&p_world, room.0, room.1).min(box_surface_distance(&p_world, crate_box.0, crate_box.1));
             // 5 σ of the range noise: the noise is along the beam, at most σ·(range error) off the face.

@@ -1,6 +1,11 @@
 //! One complete synthetic sequence: trajectory → frames → events, LiDAR sweeps → map, GT poses
 //! (data-formats.md §5.3–§5.6).
 //!
+//! One LiDAR sweep starts at each ground-truth time; the global map is every sweep, downsampled
+//! on its own at `lidar.voxel_m` in its LiDAR frame, moved into L0 and concatenated in sweep order
+//! with no global downsampling (unless `lidar.map_voxel_m` > 0), like M3ED's
+//! `<seq>_global.pcd` (data-formats.md §1.5, §5.5; [`GlobalMap`]).
+//!
 //! Frames are rendered with ESIM-style adaptive sampling: after each frame the next step is
 //! `Δt = λ·C / r`, where `r` is a high quantile of |ΔL|/Δt over the pixels, clamped to
 //! [1/`max_rate_hz`, 1/`min_rate_hz`]. Between two frames ESIM interpolates the crossing times
@@ -15,7 +20,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::esim::{Esim, EsimConfig, SimEvent, log_frame};
 use crate::intersect::World;
-use crate::lidar::{LidarConfig, LidarPoint, VoxelMap, sweep, to_frame};
+use crate::lidar::{GlobalMap, LidarConfig, LidarPoint, sweep, to_frame};
 use crate::render::{Frame, RenderOptions, Renderer};
 use crate::rig::Rig;
 use crate::scene::Scene;
@@ -130,7 +135,9 @@ pub struct Sequence {
     pub lidar_from_map: Vec<Isometry3<f64>>,
     /// `Cn_T_C0` per ground-truth time.
     pub cam_from_cam0: Vec<Isometry3<f64>>,
-    /// The voxel-downsampled global map, frame L0.
+    /// The global map, frame L0: the concatenation of every sweep in order, each voxel-downsampled
+    /// on its own at `lidar.voxel_m` (M3ED's `<seq>_global.pcd`); globally voxel-filtered at
+    /// `lidar.map_voxel_m` (and then in voxel order) only when that is positive.
     pub map: Vec<LidarPoint>,
     /// Number of events handed to the sink.
     pub event_count: u64,
@@ -161,6 +168,9 @@ impl SimConfig {
         }
         if self.lidar.columns == 0 || self.lidar.beams == 0 || self.lidar.voxel_m <= 0.0 || self.lidar.sweep_us <= 0 {
             return bad("lidar", "beams, columns, voxel_m and sweep_us must be positive".into());
+        }
+        if !(self.lidar.map_voxel_m.is_finite() && self.lidar.map_voxel_m >= 0.0) {
+            return bad("lidar.map_voxel_m", format!("{} m is not 0 (no global filter) or a positive voxel size", self.lidar.map_voxel_m));
         }
         Ok(())
     }
@@ -245,12 +255,14 @@ pub fn simulate(scene: &Scene, config: &SimConfig, sink: &mut dyn EventSink, pro
         p.off_counts = off_counts;
     }
 
-    // LiDAR: one sweep per GT time, accumulated in L0.
+    // LiDAR: one sweep per GT time, each downsampled in its own LiDAR frame (the one at its start
+    // time) and appended to the map in L0.
     let lidar0_from_world = world_from_lidar(ts_us[0]).inverse();
-    let mut map = VoxelMap::new(config.lidar.voxel_m);
+    let mut map = GlobalMap::new(&config.lidar);
     for (n, &ts) in ts_us.iter().enumerate() {
-        let points = sweep(&world, &config.lidar, &world_from_lidar, ts, config.seed ^ 0x0001_1DA5, n as u64);
-        map.insert(to_frame(points, &lidar0_from_world));
+        let world_from_ln = world_from_lidar(ts);
+        let points = lidar_sweep(&world, config, &world_from_lidar, ts, n);
+        map.add_sweep(to_frame(points, &world_from_ln.inverse()), &(lidar0_from_world * world_from_ln));
         progress(0.8 + 0.2 * (n + 1) as f64 / ts_us.len() as f64);
     }
 
@@ -265,11 +277,22 @@ pub fn simulate(scene: &Scene, config: &SimConfig, sink: &mut dyn EventSink, pro
         ts_event_index,
         lidar_from_map,
         cam_from_cam0,
-        map: map.points(),
+        map: map.into_points(),
         event_count,
         frame_count,
         preview,
     })
+}
+
+/// Sweep `n` of a sequence, starting at `t_us`, in the world frame (its seed is the sequence's).
+fn lidar_sweep(
+    world: &World,
+    config: &SimConfig,
+    world_from_lidar: &(dyn Fn(i64) -> Isometry3<f64> + Sync),
+    t_us: i64,
+    n: usize,
+) -> Vec<LidarPoint> {
+    sweep(world, &config.lidar, world_from_lidar, t_us, config.seed ^ 0x0001_1DA5, n as u64)
 }
 
 /// The `quantile` of |b − a| over a strided subset of the pixels (every 7th: plenty for a
@@ -287,7 +310,10 @@ fn change_quantile(a: &[f32], b: &[f32], quantile: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::lidar::VoxelMap;
     use crate::presets::preset;
+    use lear_depth::{OcclusionParams, render_view};
+    use nalgebra::Point3;
 
     struct Collect(Vec<SimEvent>);
     impl EventSink for Collect {
@@ -330,5 +356,80 @@ mod tests {
         let preview = seq.preview.expect("a preview");
         assert_eq!(preview.t_us, 200_000);
         assert!(preview.on_counts.iter().chain(&preview.off_counts).any(|&c| c > 0));
+    }
+
+    #[test]
+    fn map_is_the_concatenation_of_per_sweep_grids() {
+        let scene = preset("indoor", 1).unwrap();
+        let config = tiny();
+        let seq = simulate(&scene, &config, &mut Collect(Vec::new()), &mut |_| {}).unwrap();
+        // The same sweeps again, from the returned trajectory.
+        let world = World::new(&scene);
+        let world_from_lidar = |t_us: i64| seq.trajectory.world_from_body(t_us as f64 * 1e-6);
+        let lidar0_from_world = world_from_lidar(0).inverse();
+        let (mut per_sweep, mut one_grid) = (Vec::new(), VoxelMap::new(0.2));
+        for (n, &ts) in seq.ts_us.iter().enumerate() {
+            let points = lidar_sweep(&world, &config, &world_from_lidar, ts, n);
+            one_grid.insert(points.iter().map(|p| LidarPoint { p: lidar0_from_world * p.p, ..*p }));
+            // FasterLIO's scan filter works in the LiDAR frame of the scan.
+            let lidar_from_world = world_from_lidar(ts).inverse();
+            let mut grid = VoxelMap::new(0.2);
+            grid.insert(points.iter().map(|p| LidarPoint { p: lidar_from_world * p.p, ..*p }));
+            let l0_from_ln = lidar0_from_world * lidar_from_world.inverse();
+            per_sweep.extend(grid.points().into_iter().map(|p| l0_from_ln * p.p));
+        }
+        assert_eq!(seq.map.len(), per_sweep.len());
+        for (k, (got, want)) in seq.map.iter().zip(&per_sweep).enumerate() {
+            assert!((got.p - want).norm() < 1e-9, "map point {k}: {} instead of {want}", got.p);
+        }
+        assert!(seq.map.len() > 2 * one_grid.len(), "{} map points, one 0.2 m grid has {}", seq.map.len(), one_grid.len());
+
+        // A global filter on request: the concatenation's grid, fewer points.
+        let filtered_config = SimConfig { lidar: LidarConfig { map_voxel_m: 0.1, ..config.lidar.clone() }, ..config.clone() };
+        let filtered = simulate(&scene, &filtered_config, &mut Collect(Vec::new()), &mut |_| {}).unwrap();
+        let mut grid = VoxelMap::new(0.1);
+        grid.insert(seq.map.iter().copied());
+        assert_eq!(filtered.map, grid.points());
+        assert!(filtered.map.len() < seq.map.len());
+        for bad in [-0.1, f64::NAN, f64::INFINITY] {
+            let config = SimConfig { lidar: LidarConfig { map_voxel_m: bad, ..config.lidar.clone() }, ..config.clone() };
+            match config.validate() {
+                Err(SimError::Config { field, .. }) => assert_eq!(field, "lidar.map_voxel_m"),
+                other => panic!("map_voxel_m = {bad}: {other:?}"),
+            }
+        }
+    }
+
+    /// The share of the sequence camera's pixels that `map` fills at GT index `n`, after the
+    /// occlusion filter.
+    fn fill(seq: &Sequence, map: &[LidarPoint], n: usize) -> f64 {
+        let cam_from_map = seq.rig.cam_from_lidar * seq.lidar_from_map[n];
+        let points: Vec<Point3<f32>> = map.iter().map(|p| p.p.cast::<f32>()).collect();
+        let view = render_view(&seq.rig.camera, &cam_from_map, &points, Some(&OcclusionParams::default()));
+        view.depth.data.iter().filter(|&&d| d > 0.0).count() as f64 / view.depth.data.len() as f64
+    }
+
+    #[test]
+    fn indoor_map_fills_the_depth_input() {
+        // 1 s of the indoor preset at 320×180; frames at 10 Hz (the map does not depend on them).
+        let config = SimConfig {
+            seconds: 1.0,
+            width: 320,
+            height: 180,
+            sampling: SamplingConfig { min_rate_hz: 10.0, max_rate_hz: 10.0, ..SamplingConfig::default() },
+            ..SimConfig::default()
+        };
+        let seq = simulate(&preset("indoor", 0).unwrap(), &config, &mut Collect(Vec::new()), &mut |_| {}).unwrap();
+        let n = seq.ts_us.len() / 2;
+        let dense = fill(&seq, &seq.map, n);
+        // The old map: one 0.2 m grid over everything.
+        let mut grid = VoxelMap::new(0.2);
+        grid.insert(seq.map.iter().copied());
+        let sparse = fill(&seq, &grid.points(), n);
+        let (points, grid_points) = (seq.map.len(), grid.len());
+        eprintln!("indoor 1 s, 320x180: {points} map points fill {:.2} %; one 0.2 m grid: {grid_points} fill {:.2} %", 100.0 * dense, 100.0 * sparse);
+        // Measured: 29 797 points fill 5.41 %; one grid: 3887 points, 0.70 %.
+        assert!(dense > 5.0 * sparse, "fill {dense} vs {sparse} with one grid");
+        assert!(dense > 0.04, "fill {dense}");
     }
 }
