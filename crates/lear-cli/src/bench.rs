@@ -12,6 +12,8 @@ pub enum BenchCommand {
     Depth(crate::depth::BenchDepthArgs),
     /// Forward time and peak memory of EVLoc / LEAR (docs/benchmarks.md, Networks).
     Net(crate::bench_net::NetBenchArgs),
+    /// Time to build training batches from a prepared dataset (docs/benchmarks.md, Data).
+    Loader(crate::dataset::BenchLoaderArgs),
 }
 
 /// Runs one benchmark.
@@ -21,5 +23,6 @@ pub fn run(cmd: BenchCommand) -> anyhow::Result<()> {
         BenchCommand::Events(args) => crate::events::run_bench(args),
         BenchCommand::Depth(args) => crate::depth::run_bench(args),
         BenchCommand::Net(args) => crate::bench_net::run(args),
+        BenchCommand::Loader(args) => crate::dataset::run_bench_loader(args),
     }
 }

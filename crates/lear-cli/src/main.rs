@@ -11,10 +11,13 @@ use clap::{Parser, Subcommand};
 mod bench;
 // Subcommand modules (one line each, alphabetical).
 mod bench_net;
+mod dataset;
 mod depth;
 mod events;
 mod net;
 mod pnp;
+mod prepare;
+mod preview;
 mod simulate;
 
 #[derive(Parser)]
@@ -33,15 +36,24 @@ enum Command {
     #[command(subcommand)]
     Bench(bench::BenchCommand),
     // Subcommand variants (one per module).
+    /// What a prepared dataset holds: frames per split, value ranges, a preview PNG.
+    #[command(subcommand)]
+    Dataset(dataset::DatasetCommand),
     /// Render a point map into a z-buffered depth image (PNG, optional float32 npy).
     Depth(depth::DepthArgs),
     /// Event-stream tools: STC/Trail filtering, event frames.
     #[command(subcommand)]
     Events(events::EventsCommand),
+    /// Test-set initial poses: new init-pose CSVs the official way.
+    #[command(subcommand, name = "init-poses")]
+    InitPoses(dataset::InitPosesCommand),
     /// Import an official PyTorch checkpoint (EVLoc or LEAR) into a lear model file.
     Import(net::ImportArgs),
     /// Solve the PnP anchor problems and write the harness's results CSV (pnp.md §5).
     Pnp(pnp::PnpArgs),
+    /// Turn recorded or simulated sequences into a prepared dataset (local maps, event frames).
+    #[command(subcommand)]
+    Prepare(prepare::PrepareCommand),
     /// Simulate a synthetic sequence (events, LiDAR map, GT poses) in the M3ED layout.
     Simulate(simulate::SimulateArgs),
 }
@@ -56,10 +68,13 @@ fn main() -> anyhow::Result<()> {
     match cli.command {
         Command::Bench(cmd) => bench::run(cmd),
         // Subcommand dispatch (one arm per module).
+        Command::Dataset(cmd) => dataset::run(cmd),
         Command::Depth(args) => depth::run(args),
         Command::Events(cmd) => events::run(cmd),
+        Command::InitPoses(cmd) => dataset::run_init_poses(cmd),
         Command::Import(args) => net::run_import(args),
         Command::Pnp(args) => pnp::run(args),
+        Command::Prepare(cmd) => prepare::run(cmd),
         Command::Simulate(args) => simulate::run(args),
     }
 }

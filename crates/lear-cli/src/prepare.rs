@@ -1,0 +1,233 @@
+//! `lear prepare m3ed|dsec SRC --out DIR`: every GT pose of every sequence under `SRC` turned into a
+//! prepared frame (local map + LEAR event frame), in parallel and resumable (lear-data's
+//! `prepare` and `prepared` modules). A sequence or frame that cannot be read is reported and
+//! the others go on; the command fails at the end if any sequence failed.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use indicatif::{ProgressBar, ProgressStyle};
+use lear_data::dsec::{DsecFiles, DsecFrames};
+use lear_data::{Camera, DataError, EventFrameOptions, M3edFiles, MapRange, PrepareOptions, PrepareReport, prepare, prepare_m3ed};
+
+/// The source layouts `lear prepare` reads.
+#[derive(clap::Subcommand, Debug)]
+pub enum PrepareCommand {
+    /// M3ED-layout sequences (`<seq>_data.h5`, `<seq>_pose_gt.h5`, `<seq>_global.pcd`), as M3ED
+    /// ships them and `lear simulate` writes them.
+    M3ed(PrepareArgs),
+    /// DSEC sequence folders (`events/left/events.h5`, `rectify_map.h5`, `disparity/event/*.png`,
+    /// `calibration/cam_to_cam.yaml`): the event-disparity point cloud is the map (§7.3).
+    Dsec(DsecArgs),
+}
+
+/// Flags of `lear prepare dsec`.
+#[derive(clap::Args, Debug)]
+pub struct DsecArgs {
+    /// A DSEC sequence folder, or a folder of them.
+    src: PathBuf,
+    /// Output folder: one `<seq>_left.h5` per sequence.
+    #[arg(long)]
+    out: PathBuf,
+    /// Event window before each disparity timestamp, µs.
+    #[arg(long, default_value_t = 100_000)]
+    window_us: i64,
+    /// Worker threads (0 = all cores).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+}
+
+/// Flags of `lear prepare m3ed`.
+#[derive(clap::Args, Debug)]
+pub struct PrepareArgs {
+    /// A sequence folder, or a folder whose subfolders (up to two levels deep) hold sequences.
+    src: PathBuf,
+    /// Output folder: one `<seq>_<camera>.h5` per sequence.
+    #[arg(long)]
+    out: PathBuf,
+    /// Camera: left or right.
+    #[arg(long, default_value = "left")]
+    camera: Camera,
+    /// Local-map crop (lear-reference.md §7.1): indoor (x < 10 m, |y| < 5 m) or outdoor (100, 25).
+    #[arg(long, default_value = "indoor")]
+    range: MapRange,
+    /// Event window before each GT pose, µs.
+    #[arg(long, default_value_t = 100_000)]
+    window_us: i64,
+    /// Worker threads (0 = all cores).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+}
+
+/// Every folder at or below `src` (two levels) holding a `<seq>_data.h5`, sorted.
+fn find_sequences(src: &Path) -> anyhow::Result<Vec<M3edFiles>> {
+    fn has_data(dir: &Path) -> bool {
+        std::fs::read_dir(dir).into_iter().flatten().flatten().any(|e| e.file_name().to_string_lossy().ends_with("_data.h5"))
+    }
+    let mut dirs = vec![src.to_path_buf()];
+    let mut found = Vec::new();
+    for _depth in 0..3 {
+        let mut next = Vec::new();
+        for d in dirs {
+            if has_data(&d) {
+                found.push(d);
+            } else if let Ok(entries) = std::fs::read_dir(&d) {
+                next.extend(entries.flatten().map(|e| e.path()).filter(|p| p.is_dir()));
+            }
+        }
+        dirs = next;
+    }
+    found.sort();
+    if found.is_empty() {
+        bail!("{}: no `<seq>_data.h5` in it or in its subfolders (M3ED layout)", src.display());
+    }
+    let mut files = Vec::new();
+    for dir in found {
+        let entries = std::fs::read_dir(&dir)?;
+        let mut names: Vec<String> = entries
+            .flatten()
+            .filter_map(|e| e.file_name().to_str()?.strip_suffix("_data.h5").map(str::to_owned))
+            .collect();
+        names.sort();
+        for n in names {
+            files.push(M3edFiles { sequence: n.clone(), data: dir.join(format!("{n}_data.h5")), pose_gt: dir.join(format!("{n}_pose_gt.h5")), global_map: dir.join(format!("{n}_global.pcd")) });
+        }
+    }
+    Ok(files)
+}
+
+fn bar(name: &str) -> anyhow::Result<ProgressBar> {
+    let bar = if std::io::stderr().is_terminal() {
+        ProgressBar::new(0).with_style(ProgressStyle::with_template("{msg} {bar:30} {pos}/{len} frames, {per_sec}, eta {eta}")?)
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_message(name.to_owned());
+    Ok(bar)
+}
+
+/// Tallies the sequences of one run: what was built, what failed.
+#[derive(Default)]
+struct Tally {
+    frames: usize,
+    seconds: f64,
+    failed: Vec<String>,
+}
+
+impl Tally {
+    /// Prints one sequence's outcome.
+    fn add(&mut self, name: &str, result: Result<PrepareReport, DataError>) {
+        let r = match result {
+            Ok(r) => r,
+            Err(e) => {
+                eprintln!("skipped sequence {name}: {e}");
+                self.failed.push(name.to_owned());
+                return;
+            }
+        };
+        for (n, why) in &r.skipped {
+            eprintln!("{name}: skipped frame {n}: {why}");
+        }
+        if r.already_done {
+            println!("{name}: already prepared ({} frames) in {}", r.frames, r.out.display());
+            return;
+        }
+        let rate = r.built as f64 / r.seconds.max(1e-9);
+        println!(
+            "{name}: {} frames ({} built now, {} skipped) in {:.1} s ({rate:.1} frames/s) -> {}",
+            r.frames,
+            r.built,
+            r.skipped.len(),
+            r.seconds,
+            r.out.display()
+        );
+        self.frames += r.built;
+        self.seconds += r.seconds;
+    }
+
+    fn finish(self, total: usize) -> anyhow::Result<()> {
+        if self.frames > 0 {
+            println!("built {} frames in {:.1} s: {:.1} frames/s", self.frames, self.seconds, self.frames as f64 / self.seconds.max(1e-9));
+        }
+        if !self.failed.is_empty() {
+            bail!("{} of {total} sequences could not be prepared: {}", self.failed.len(), self.failed.join(", "));
+        }
+        Ok(())
+    }
+}
+
+/// Runs `prepare` on one source with a progress bar.
+fn with_bar(name: &str, work: impl FnOnce(&(dyn Fn(usize, usize) + Sync)) -> Result<PrepareReport, DataError>) -> anyhow::Result<Result<PrepareReport, DataError>> {
+    let bar = bar(name)?;
+    let result = work(&|done: usize, total: usize| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    });
+    bar.finish_and_clear();
+    Ok(result)
+}
+
+fn run_m3ed(a: PrepareArgs) -> anyhow::Result<()> {
+    if a.window_us <= 0 {
+        bail!("--window-us must be positive, got {} µs", a.window_us);
+    }
+    let opts = PrepareOptions {
+        camera: a.camera,
+        range: a.range,
+        events: EventFrameOptions { window_us: a.window_us, ..EventFrameOptions::default() },
+        threads: a.threads,
+    };
+    let sequences = find_sequences(&a.src)?;
+    let mut tally = Tally::default();
+    for found in &sequences {
+        // The three files must exist before any work starts (a clear message per file).
+        let dir = found.data.parent().unwrap_or(Path::new("."));
+        let result = match M3edFiles::named(dir, &found.sequence) {
+            Ok(files) => with_bar(&files.sequence, |progress| prepare_m3ed(&files, &a.out, &opts, progress))?,
+            Err(e) => Err(e),
+        };
+        tally.add(&found.sequence, result);
+    }
+    tally.finish(sequences.len())
+}
+
+fn run_dsec(a: DsecArgs) -> anyhow::Result<()> {
+    if a.window_us <= 0 {
+        bail!("--window-us must be positive, got {} µs", a.window_us);
+    }
+    let is_seq = |d: &Path| d.join("events/left").is_dir() || d.join("calibration/cam_to_cam.yaml").is_file();
+    let mut dirs: Vec<PathBuf> = if is_seq(&a.src) {
+        vec![a.src.clone()]
+    } else {
+        std::fs::read_dir(&a.src)
+            .with_context(|| format!("listing {}", a.src.display()))?
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.is_dir() && is_seq(p))
+            .collect()
+    };
+    dirs.sort();
+    if dirs.is_empty() {
+        bail!("{}: no DSEC sequence folder (events/left/events.h5) in it or below it", a.src.display());
+    }
+    let events = EventFrameOptions { window_us: a.window_us, half_resolution: false, ..EventFrameOptions::default() };
+    let mut tally = Tally::default();
+    for dir in &dirs {
+        let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let result = match DsecFiles::in_dir(dir).and_then(|f| DsecFrames::open(f, events)) {
+            Ok(source) => with_bar(&name, |progress| prepare(&source, &a.out, a.threads, progress))?,
+            Err(e) => Err(e),
+        };
+        tally.add(&name, result);
+    }
+    tally.finish(dirs.len())
+}
+
+/// Runs `lear prepare`.
+pub fn run(cmd: PrepareCommand) -> anyhow::Result<()> {
+    match cmd {
+        PrepareCommand::M3ed(a) => run_m3ed(a),
+        PrepareCommand::Dsec(a) => run_dsec(a),
+    }
+}
