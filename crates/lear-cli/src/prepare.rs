@@ -20,6 +20,39 @@ pub enum PrepareCommand {
     /// DSEC sequence folders (`events/left/events.h5`, `rectify_map.h5`, `disparity/event/*.png`,
     /// `calibration/cam_to_cam.yaml`): the event-disparity point cloud is the map (§7.3).
     Dsec(DsecArgs),
+    /// Data already prepared by the official tools (`generated_PoseTracking/{platform}`:
+    /// `local_maps/point_cloud_%05d.h5`, `event_frames_<repr>/<camera>/event_frame_%05d.npy`,
+    /// the copied `<seq>_pose_gt.h5`), converted without recomputing anything.
+    Official(OfficialArgs),
+}
+
+/// Flags of `lear prepare official`.
+#[derive(clap::Args, Debug)]
+pub struct OfficialArgs {
+    /// The folder holding the sequence folders (`generated_PoseTracking/{platform}`).
+    root: PathBuf,
+    /// The sequence (a folder of ROOT).
+    #[arg(long)]
+    sequence: String,
+    /// The event-frame representation (the folder `event_frames_<repr>`).
+    #[arg(long, default_value = "ours_denoise_stc_trail_pre_100000_half")]
+    repr: String,
+    /// Camera: left or right.
+    #[arg(long, default_value = "left")]
+    camera: Camera,
+    /// The sequence's M3ED `<seq>_data.h5`, for the intrinsics (and the right camera's
+    /// extrinsic); halved for a `_half` representation.
+    #[arg(long, conflicts_with = "intrinsics")]
+    data_h5: Option<PathBuf>,
+    /// Full-resolution intrinsics fx,fy,cx,cy instead of --data-h5 (left camera only).
+    #[arg(long)]
+    intrinsics: Option<String>,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Worker threads (0 = all cores).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
 }
 
 /// Flags of `lear prepare dsec`.
@@ -224,10 +257,40 @@ fn run_dsec(a: DsecArgs) -> anyhow::Result<()> {
     tally.finish(dirs.len())
 }
 
+fn run_official(a: OfficialArgs) -> anyhow::Result<()> {
+    let scale = if a.repr.ends_with("_half") { 0.5 } else { 1.0 };
+    let (k, cam_from_left) = match (&a.data_h5, &a.intrinsics) {
+        (Some(path), _) => {
+            let f = lear_h5::H5File::open(path)?;
+            let calib = lear_data::m3ed::read_camera_calib(&f, a.camera)?;
+            (calib.intrinsics, calib.left_from_cam.inverse())
+        }
+        (None, Some(text)) => {
+            if a.camera != Camera::Left {
+                bail!("--camera right needs --data-h5 (the right camera's extrinsic is read from it)");
+            }
+            let v: Vec<f64> = text.split(',').map(|s| s.trim().parse()).collect::<Result<_, _>>().with_context(|| format!("--intrinsics {text:?}"))?;
+            let k: [f64; 4] = v.as_slice().try_into().map_err(|_| anyhow::anyhow!("--intrinsics needs fx,fy,cx,cy"))?;
+            (k, nalgebra::Isometry3::identity())
+        }
+        (None, None) => bail!("give the intrinsics: --data-h5 <seq>_data.h5 or --intrinsics fx,fy,cx,cy"),
+    };
+    // The frames' size is the first event frame's.
+    let first = a.root.join(&a.sequence).join(format!("event_frames_{}", a.repr)).join(a.camera.name()).join("event_frame_00000.npy");
+    let f0 = lear_data::official::read_event_frame_npy(&first)?;
+    let camera = lear_geom::PinholeCamera::new(k[0] * scale, k[1] * scale, k[2] * scale, k[3] * scale, f0.width, f0.height);
+    let source = lear_data::official::OfficialFrames::open(&a.root, &a.sequence, &a.repr, a.camera, camera, cam_from_left)?;
+    let mut tally = Tally::default();
+    let result = with_bar(&a.sequence, |progress| prepare(&source, &a.out, a.threads, progress))?;
+    tally.add(&a.sequence, result);
+    tally.finish(1)
+}
+
 /// Runs `lear prepare`.
 pub fn run(cmd: PrepareCommand) -> anyhow::Result<()> {
     match cmd {
         PrepareCommand::M3ed(a) => run_m3ed(a),
         PrepareCommand::Dsec(a) => run_dsec(a),
+        PrepareCommand::Official(a) => run_official(a),
     }
 }

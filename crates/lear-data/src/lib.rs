@@ -8,6 +8,7 @@
 //! - [`local_map`]: the local map of a GT pose, `map2pc.py`'s crop (§7.1), bucketed.
 //! - [`event_frame`]: LEAR's event frame of a GT pose: window, STC + Trail, half resolution,
 //!   deblurred time surface (§6).
+//! - [`official`]: the official tools' `generated_PoseTracking` layout, read as frames.
 //! - [`frame`]: [`Frame`], one GT pose with its local map and event frame; [`M3edFrames`].
 //! - [`sample`]: [`Sample`], a frame plus an initial pose: the cropped inputs and GT (§4).
 //! - [`augment`]: the mirror and roll augmentation (§7.2).
@@ -31,6 +32,7 @@ pub mod init_poses;
 pub mod loader;
 pub mod local_map;
 pub mod m3ed;
+pub mod official;
 pub mod prepare;
 pub mod prepared;
 pub mod sample;
