@@ -1,4 +1,4 @@
-//! `lear prepare m3ed|dsec SRC --out DIR`: every GT pose of every sequence under `SRC` turned into a
+//! `lear prepare m3ed|dsec|mvsec|official SRC --out DIR`: every GT pose of every sequence under `SRC` turned into a
 //! prepared frame (local map + LEAR event frame), in parallel and resumable (lear-data's
 //! `prepare` and `prepared` modules). A sequence or frame that cannot be read is reported and
 //! the others go on; the command fails at the end if any sequence failed.
@@ -24,6 +24,35 @@ pub enum PrepareCommand {
     /// `local_maps/point_cloud_%05d.h5`, `event_frames_<repr>/<camera>/event_frame_%05d.npy`,
     /// the copied `<seq>_pose_gt.h5`), converted without recomputing anything.
     Official(OfficialArgs),
+    /// MVSEC sequences (`<seq>_data.hdf5` events and Velodyne scans, `<seq>_gt.hdf5` odometry):
+    /// fisheye-undistorted event frames, local maps from the accumulated scans (§7.4).
+    Mvsec(MvsecArgs),
+}
+
+/// The MVSEC calibrations this build knows (MVSEC's hdf5 files do not carry one).
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub enum MvsecCalibration {
+    /// MVSEC's published indoor_flying left-DAVIS calibration (Kalibr equidistant, T_cam0_lidar).
+    IndoorFlying,
+}
+
+/// Flags of `lear prepare mvsec`.
+#[derive(clap::Args, Debug)]
+pub struct MvsecArgs {
+    /// A folder holding `<seq>_data.hdf5` and `<seq>_gt.hdf5`.
+    src: PathBuf,
+    /// The scene's calibration (required: it is not in the files).
+    #[arg(long, value_enum)]
+    calibration: MvsecCalibration,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Event window before each odometry pose, µs.
+    #[arg(long, default_value_t = 100_000)]
+    window_us: i64,
+    /// Worker threads (0 = all cores).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
 }
 
 /// Flags of `lear prepare official`.
@@ -286,11 +315,31 @@ fn run_official(a: OfficialArgs) -> anyhow::Result<()> {
     tally.finish(1)
 }
 
+fn run_mvsec(a: MvsecArgs) -> anyhow::Result<()> {
+    if a.window_us <= 0 {
+        bail!("--window-us must be positive, got {} µs", a.window_us);
+    }
+    let calib = match a.calibration {
+        MvsecCalibration::IndoorFlying => lear_data::mvsec::MvsecCalib::indoor_flying(),
+    };
+    let events = EventFrameOptions { window_us: a.window_us, half_resolution: false, ..EventFrameOptions::default() };
+    let files = lear_data::mvsec::MvsecFiles::in_dir(&a.src)?;
+    let name = files.sequence.clone();
+    let mut tally = Tally::default();
+    let result = match lear_data::mvsec::MvsecFrames::open(files, calib, events) {
+        Ok(source) => with_bar(&name, |progress| prepare(&source, &a.out, a.threads, progress))?,
+        Err(e) => Err(e),
+    };
+    tally.add(&name, result);
+    tally.finish(1)
+}
+
 /// Runs `lear prepare`.
 pub fn run(cmd: PrepareCommand) -> anyhow::Result<()> {
     match cmd {
         PrepareCommand::M3ed(a) => run_m3ed(a),
         PrepareCommand::Dsec(a) => run_dsec(a),
         PrepareCommand::Official(a) => run_official(a),
+        PrepareCommand::Mvsec(a) => run_mvsec(a),
     }
 }

@@ -5,6 +5,8 @@
 //! Module map (one idea per module):
 //! - [`m3ed`]: the M3ED reader: calibration, GT poses, the global map, the events (§1).
 //! - [`dsec`]: the DSEC reader: events, rectification, disparity point clouds, calibration (§7.3).
+//! - [`mvsec`]: the MVSEC reader: fisheye-undistorted event frames, a map from the Velodyne
+//!   scans, odometry poses; the calibration passed in (§7.4).
 //! - [`local_map`]: the local map of a GT pose, `map2pc.py`'s crop (§7.1), bucketed.
 //! - [`event_frame`]: LEAR's event frame of a GT pose: window, STC + Trail, half resolution,
 //!   deblurred time surface (§6).
@@ -32,6 +34,7 @@ pub mod init_poses;
 pub mod loader;
 pub mod local_map;
 pub mod m3ed;
+pub mod mvsec;
 pub mod official;
 pub mod prepare;
 pub mod prepared;

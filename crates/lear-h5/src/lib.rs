@@ -5,7 +5,7 @@
 //! - [`error`]: [`H5Error`], every variant naming the file and the object path.
 //! - [`file`]: [`H5File`]: open/create (deterministic: no object timestamps), groups, members,
 //!   existence, dtypes and shapes.
-//! - [`read`]: whole datasets, `[start, end)` hyperslabs, chunked streaming ([`Chunks`]),
+//! - [`read`]: whole datasets, `[start, end)` hyperslabs, row slices of n-D datasets, chunked streaming ([`Chunks`]),
 //!   n-D arrays ([`NdArray`]), scalars and variable-length strings.
 //! - [`write`]: dataset creation with a chunk size and a [`Compression`] (none, LZF as h5py
 //!   writes it, Blosc+zstd as DSEC does), written in one go or appended ([`Appender`]).

@@ -6,7 +6,7 @@
 
 use std::path::PathBuf;
 
-use hdf5::H5Type;
+use hdf5::{H5Type, Hyperslab, SliceOrIndex};
 use hdf5::types::{FixedAscii, FixedUnicode, TypeDescriptor, VarLenAscii, VarLenUnicode};
 
 use crate::error::{H5Error, Result};
@@ -95,6 +95,58 @@ impl H5File {
             .read_slice_1d::<T, _>(start..end)
             .map_err(self.op_err(object, "read a slice"))?;
         Ok(a.into_raw_vec_and_offset().0)
+    }
+
+    /// Reads rows `[start, end)` (along axis 0) of a dataset of rank ≥ 1 with a hyperslab
+    /// selection, row-major: `(end − start) · (product of the trailing dimensions)` values (e.g.
+    /// one LiDAR scan of MVSEC's `(S, max_pts, 4)` `velodyne/scans`). Errors name the file, the
+    /// object and the range.
+    pub fn read_rows<T: H5Type>(&self, object: &str, start: usize, end: usize) -> Result<Vec<T>> {
+        let shape = self.shape(object)?;
+        let Some(&rows) = shape.first() else {
+            return Err(H5Error::Shape {
+                path: self.path.clone(),
+                object: object.to_owned(),
+                found: shape,
+                expected: "a dataset with at least one axis".to_owned(),
+            });
+        };
+        if start > end || end > rows {
+            return Err(H5Error::Range {
+                path: self.path.clone(),
+                object: object.to_owned(),
+                start,
+                end,
+                len: rows,
+            });
+        }
+        if start == end || shape[1..].contains(&0) {
+            return Ok(Vec::new());
+        }
+        let ds = self.dataset(object)?;
+        let mut sel = vec![SliceOrIndex::from(start..end)];
+        sel.extend(shape[1..].iter().map(|_| SliceOrIndex::from(..)));
+        let a = ds
+            .read_slice::<T, _, ndarray::IxDyn>(Hyperslab::from(sel))
+            .map_err(self.op_err(object, "read a row slice"))?;
+        // A fresh C-order array: the raw vector is row-major.
+        Ok(a.into_raw_vec_and_offset().0)
+    }
+
+    /// Reads rows `[start, end)` of a 2-D dataset (e.g. MVSEC's `(N, 4)` `davis/left/events`)
+    /// through a hyperslab: `(end − start) · columns` values, row-major. Errors name the file,
+    /// the object and the range, or the rank if the dataset is not 2-D.
+    pub fn read_rows_2d<T: H5Type>(&self, object: &str, start: usize, end: usize) -> Result<Vec<T>> {
+        let shape = self.shape(object)?;
+        if shape.len() != 2 {
+            return Err(H5Error::Shape {
+                path: self.path.clone(),
+                object: object.to_owned(),
+                found: shape,
+                expected: "a 2-D dataset".to_owned(),
+            });
+        }
+        self.read_rows(object, start, end)
     }
 
     /// Streams `[start, end)` of a 1-D dataset in slices of `chunk_len` elements (use a
@@ -209,5 +261,39 @@ impl H5File {
                 expected: "a string".to_owned(),
             }),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::{DatasetOptions, H5File};
+
+    #[test]
+    fn row_slices_of_2d_and_3d_datasets() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("rows.h5");
+        let f = H5File::create(&path).unwrap();
+        let m: Vec<f64> = (0..40).map(f64::from).collect();
+        f.write_nd("/davis/left/events", &[10, 4], &m, &DatasetOptions::chunked(3, crate::Compression::None)).unwrap();
+        let c: Vec<f32> = (0..24).map(|v| v as f32).collect();
+        f.write_nd("/scans", &[2, 3, 4], &c, &DatasetOptions::default()).unwrap();
+        f.write_1d("/flat", &[1i64, 2, 3], &DatasetOptions::default()).unwrap();
+        f.close().unwrap();
+
+        let f = H5File::open(&path).unwrap();
+        assert_eq!(f.read_rows_2d::<f64>("/davis/left/events", 2, 5).unwrap(), m[8..20].to_vec());
+        assert_eq!(f.read_rows_2d::<f64>("/davis/left/events", 9, 10).unwrap(), m[36..40].to_vec());
+        assert!(f.read_rows_2d::<f64>("/davis/left/events", 4, 4).unwrap().is_empty());
+        assert_eq!(f.read_rows::<f32>("/scans", 1, 2).unwrap(), c[12..24].to_vec());
+        assert_eq!(f.read_rows::<i64>("/flat", 1, 3).unwrap(), vec![2, 3]);
+
+        let e = f.read_rows_2d::<f64>("/davis/left/events", 8, 11).unwrap_err().to_string();
+        assert!(e.contains("rows.h5") && e.contains("/davis/left/events") && e.contains("[8, 11)"), "{e}");
+        let e = f.read_rows_2d::<f64>("/davis/left/events", 5, 3).unwrap_err().to_string();
+        assert!(e.contains("[5, 3)"), "{e}");
+        let e = f.read_rows_2d::<f32>("/scans", 0, 1).unwrap_err().to_string();
+        assert!(e.contains("rows.h5") && e.contains("/scans") && e.contains("2-D"), "{e}");
+        let e = f.read_rows_2d::<f64>("/nope", 0, 1).unwrap_err().to_string();
+        assert!(e.contains("rows.h5") && e.contains("/nope"), "{e}");
     }
 }
