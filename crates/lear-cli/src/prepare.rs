@@ -36,6 +36,17 @@ pub enum MvsecCalibration {
     IndoorFlying,
 }
 
+/// The output flags every source shares.
+#[derive(clap::Args, Debug)]
+pub struct OutputArgs {
+    /// Output folder: one `<seq>_<camera>.h5` per sequence.
+    #[arg(long)]
+    out: PathBuf,
+    /// Worker threads (0 = all cores).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+}
+
 /// Flags of `lear prepare mvsec`.
 #[derive(clap::Args, Debug)]
 pub struct MvsecArgs {
@@ -44,15 +55,11 @@ pub struct MvsecArgs {
     /// The scene's calibration (required: it is not in the files).
     #[arg(long, value_enum)]
     calibration: MvsecCalibration,
-    /// Output folder.
-    #[arg(long)]
-    out: PathBuf,
     /// Event window before each odometry pose, µs.
     #[arg(long, default_value_t = 100_000)]
     window_us: i64,
-    /// Worker threads (0 = all cores).
-    #[arg(long, default_value_t = 0)]
-    threads: usize,
+    #[command(flatten)]
+    output: OutputArgs,
 }
 
 /// Flags of `lear prepare official`.
@@ -76,12 +83,8 @@ pub struct OfficialArgs {
     /// Full-resolution intrinsics fx,fy,cx,cy instead of --data-h5 (left camera only).
     #[arg(long)]
     intrinsics: Option<String>,
-    /// Output folder.
-    #[arg(long)]
-    out: PathBuf,
-    /// Worker threads (0 = all cores).
-    #[arg(long, default_value_t = 0)]
-    threads: usize,
+    #[command(flatten)]
+    output: OutputArgs,
 }
 
 /// Flags of `lear prepare dsec`.
@@ -89,15 +92,11 @@ pub struct OfficialArgs {
 pub struct DsecArgs {
     /// A DSEC sequence folder, or a folder of them.
     src: PathBuf,
-    /// Output folder: one `<seq>_left.h5` per sequence.
-    #[arg(long)]
-    out: PathBuf,
     /// Event window before each disparity timestamp, µs.
     #[arg(long, default_value_t = 100_000)]
     window_us: i64,
-    /// Worker threads (0 = all cores).
-    #[arg(long, default_value_t = 0)]
-    threads: usize,
+    #[command(flatten)]
+    output: OutputArgs,
 }
 
 /// Flags of `lear prepare m3ed`.
@@ -105,9 +104,8 @@ pub struct DsecArgs {
 pub struct PrepareArgs {
     /// A sequence folder, or a folder whose subfolders (up to two levels deep) hold sequences.
     src: PathBuf,
-    /// Output folder: one `<seq>_<camera>.h5` per sequence.
-    #[arg(long)]
-    out: PathBuf,
+    #[command(flatten)]
+    output: OutputArgs,
     /// Camera: left or right.
     #[arg(long, default_value = "left")]
     camera: Camera,
@@ -117,9 +115,6 @@ pub struct PrepareArgs {
     /// Event window before each GT pose, µs.
     #[arg(long, default_value_t = 100_000)]
     window_us: i64,
-    /// Worker threads (0 = all cores).
-    #[arg(long, default_value_t = 0)]
-    threads: usize,
 }
 
 /// Every folder at or below `src` (two levels) holding a `<seq>_data.h5`, sorted.
@@ -157,6 +152,14 @@ fn find_sequences(src: &Path) -> anyhow::Result<Vec<M3edFiles>> {
         }
     }
     Ok(files)
+}
+
+/// The event-frame options of a `--window-us`, checked.
+fn event_options(window_us: i64, half_resolution: bool) -> anyhow::Result<EventFrameOptions> {
+    if window_us <= 0 {
+        bail!("--window-us must be positive, got {window_us} µs");
+    }
+    Ok(EventFrameOptions { window_us, half_resolution, ..EventFrameOptions::default() })
 }
 
 fn bar(name: &str) -> anyhow::Result<ProgressBar> {
@@ -231,22 +234,14 @@ fn with_bar(name: &str, work: impl FnOnce(&(dyn Fn(usize, usize) + Sync)) -> Res
 }
 
 fn run_m3ed(a: PrepareArgs) -> anyhow::Result<()> {
-    if a.window_us <= 0 {
-        bail!("--window-us must be positive, got {} µs", a.window_us);
-    }
-    let opts = PrepareOptions {
-        camera: a.camera,
-        range: a.range,
-        events: EventFrameOptions { window_us: a.window_us, ..EventFrameOptions::default() },
-        threads: a.threads,
-    };
+    let opts = PrepareOptions { camera: a.camera, range: a.range, events: event_options(a.window_us, true)?, threads: a.output.threads };
     let sequences = find_sequences(&a.src)?;
     let mut tally = Tally::default();
     for found in &sequences {
         // The three files must exist before any work starts (a clear message per file).
         let dir = found.data.parent().unwrap_or(Path::new("."));
         let result = match M3edFiles::named(dir, &found.sequence) {
-            Ok(files) => with_bar(&files.sequence, |progress| prepare_m3ed(&files, &a.out, &opts, progress))?,
+            Ok(files) => with_bar(&files.sequence, |progress| prepare_m3ed(&files, &a.output.out, &opts, progress))?,
             Err(e) => Err(e),
         };
         tally.add(&found.sequence, result);
@@ -255,9 +250,7 @@ fn run_m3ed(a: PrepareArgs) -> anyhow::Result<()> {
 }
 
 fn run_dsec(a: DsecArgs) -> anyhow::Result<()> {
-    if a.window_us <= 0 {
-        bail!("--window-us must be positive, got {} µs", a.window_us);
-    }
+    let events = event_options(a.window_us, false)?;
     let is_seq = |d: &Path| d.join("events/left").is_dir() || d.join("calibration/cam_to_cam.yaml").is_file();
     let mut dirs: Vec<PathBuf> = if is_seq(&a.src) {
         vec![a.src.clone()]
@@ -273,12 +266,11 @@ fn run_dsec(a: DsecArgs) -> anyhow::Result<()> {
     if dirs.is_empty() {
         bail!("{}: no DSEC sequence folder (events/left/events.h5) in it or below it", a.src.display());
     }
-    let events = EventFrameOptions { window_us: a.window_us, half_resolution: false, ..EventFrameOptions::default() };
     let mut tally = Tally::default();
     for dir in &dirs {
         let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         let result = match DsecFiles::in_dir(dir).and_then(|f| DsecFrames::open(f, events)) {
-            Ok(source) => with_bar(&name, |progress| prepare(&source, &a.out, a.threads, progress))?,
+            Ok(source) => with_bar(&name, |progress| prepare(&source, &a.output.out, a.output.threads, progress))?,
             Err(e) => Err(e),
         };
         tally.add(&name, result);
@@ -310,24 +302,21 @@ fn run_official(a: OfficialArgs) -> anyhow::Result<()> {
     let camera = lear_geom::PinholeCamera::new(k[0] * scale, k[1] * scale, k[2] * scale, k[3] * scale, f0.width, f0.height);
     let source = lear_data::official::OfficialFrames::open(&a.root, &a.sequence, &a.repr, a.camera, camera, cam_from_left)?;
     let mut tally = Tally::default();
-    let result = with_bar(&a.sequence, |progress| prepare(&source, &a.out, a.threads, progress))?;
+    let result = with_bar(&a.sequence, |progress| prepare(&source, &a.output.out, a.output.threads, progress))?;
     tally.add(&a.sequence, result);
     tally.finish(1)
 }
 
 fn run_mvsec(a: MvsecArgs) -> anyhow::Result<()> {
-    if a.window_us <= 0 {
-        bail!("--window-us must be positive, got {} µs", a.window_us);
-    }
+    let events = event_options(a.window_us, false)?;
     let calib = match a.calibration {
         MvsecCalibration::IndoorFlying => lear_data::mvsec::MvsecCalib::indoor_flying(),
     };
-    let events = EventFrameOptions { window_us: a.window_us, half_resolution: false, ..EventFrameOptions::default() };
     let files = lear_data::mvsec::MvsecFiles::in_dir(&a.src)?;
     let name = files.sequence.clone();
     let mut tally = Tally::default();
     let result = match lear_data::mvsec::MvsecFrames::open(files, calib, events) {
-        Ok(source) => with_bar(&name, |progress| prepare(&source, &a.out, a.threads, progress))?,
+        Ok(source) => with_bar(&name, |progress| prepare(&source, &a.output.out, a.output.threads, progress))?,
         Err(e) => Err(e),
     };
     tally.add(&name, result);
