@@ -1,6 +1,7 @@
 //! The dataset description: which prepared sequences a dataset has, their margins and splits
 //! (lear-reference.md §7.2), as a TOML file instead of the official hard-coded lists.
-//! `datasets/m3ed.toml` is the paper's M3ED description, `datasets/sim.toml` the synthetic one.
+//! `datasets/m3ed.toml` and `datasets/dsec.toml` are the paper's M3ED and DSEC descriptions,
+//! `datasets/sim.toml` one for simulated sequences.
 //!
 //! ```toml
 //! name = "m3ed"
@@ -114,6 +115,9 @@ impl DatasetDescription {
 /// The paper's M3ED description (shipped as `datasets/m3ed.toml`).
 pub const M3ED_TOML: &str = include_str!("../datasets/m3ed.toml");
 
+/// The paper's DSEC description (shipped as `datasets/dsec.toml`).
+pub const DSEC_TOML: &str = include_str!("../datasets/dsec.toml");
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -131,6 +135,16 @@ mod tests {
         // 11 test sequences, as the authors' test CSVs (lear-reference.md §5.2).
         let tested = d.sequences.iter().filter(|s| s.split != SequenceSplit::Train).count();
         assert_eq!(tested, 11);
+    }
+
+    #[test]
+    fn the_shipped_dsec_description_tests_the_authors_15_sequences() {
+        let d: DatasetDescription = toml::from_str(DSEC_TOML).expect("dsec.toml");
+        d.validate(Path::new("dsec.toml")).expect("valid");
+        let tests: Vec<&str> = d.sequences.iter().filter(|s| s.split == SequenceSplit::Test).map(|s| s.name.as_str()).collect();
+        assert_eq!(tests.len(), 15);
+        assert!(tests.contains(&"thun_00_a") && tests.contains(&"zurich_city_11_c"));
+        assert!(d.sequences.iter().any(|s| s.name == "zurich_city_01_a" && s.split == SequenceSplit::Train));
     }
 
     #[test]

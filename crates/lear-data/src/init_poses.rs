@@ -5,7 +5,9 @@
 
 use std::path::{Path, PathBuf};
 
-use lear_geom::{InitPoseRow, Perturbation, PerturbationRange, write_init_pose_csv};
+use std::collections::HashMap;
+
+use lear_geom::{InitPoseRow, Perturbation, PerturbationRange, read_init_pose_csv, write_init_pose_csv};
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
 
@@ -39,4 +41,20 @@ pub fn write_test_csvs(dataset: &Dataset, range: &PerturbationRange, seed: u64, 
         written.push((path, rows.len()));
     }
     Ok(written)
+}
+
+/// The init poses of every test sequence of `dataset` from `dir` (the official file names for
+/// `range`), checked to have one row per test frame (§5.2: the official loader asserts it), as
+/// the loader's [`crate::Draw::Eval`] takes them.
+pub fn read_test_csvs(dataset: &Dataset, range: &PerturbationRange, dir: &Path) -> Result<HashMap<String, Vec<Perturbation>>> {
+    let mut out = HashMap::new();
+    for (name, frames) in dataset.test_frames_by_sequence() {
+        let path = dir.join(csv_name(&name, range));
+        let rows = read_init_pose_csv(&path).map_err(|e| DataError::Invalid { path: path.clone(), what: e.to_string() })?;
+        if rows.len() != frames.len() {
+            return Err(DataError::Invalid { path, what: format!("{} rows, but `{name}` has {} test frames", rows.len(), frames.len()) });
+        }
+        out.insert(name, rows.into_iter().map(|r| r.perturbation).collect());
+    }
+    Ok(out)
 }

@@ -136,6 +136,28 @@ fn prepare_load_and_sample() {
         };
         Loader::new(&dataset, dataset.frames(Split::Train), config).unwrap().map(|b| b.unwrap()).collect()
     };
+    // Test samples take the rows of the sequence's init-pose CSV, in order, and the centre crop.
+    let range = PerturbationRange::default();
+    let csvs = tempfile::tempdir().unwrap();
+    let written = lear_data::init_poses::write_test_csvs(&dataset, &range, 9, csvs.path()).unwrap();
+    assert_eq!(written.len(), 1);
+    let init_poses = lear_data::init_poses::read_test_csvs(&dataset, &range, csvs.path()).unwrap();
+    let eval = LoaderConfig {
+        batch_size: 4,
+        seed: 0,
+        epoch: 0,
+        workers: 1,
+        prefetch: 1,
+        sample: sample_opts(),
+        targets: Targets::None,
+        draw: Draw::Eval { init_poses: init_poses.clone(), fallback: PerturbationRange::default() },
+    };
+    let test: Vec<_> = Loader::new(&dataset, dataset.frames(Split::Test), eval).unwrap().flat_map(|b| b.unwrap()).collect();
+    assert_eq!(test.len(), 1);
+    assert_eq!(test[0].perturbation, init_poses[SEQ][0]);
+    assert!(test[0].gt.is_none());
+    let (cw, ch) = (test[0].full_camera.width, test[0].full_camera.height);
+    assert_eq!((test[0].crop.row_off, test[0].crop.col_off), ((ch - 64) / 2, (cw - 80) / 2));
     let one = load(1);
     assert_eq!(one.iter().map(Vec::len).collect::<Vec<_>>(), vec![2, 1]);
     assert_eq!(one, load(2), "batches depend on the worker count");
