@@ -73,7 +73,7 @@ pub fn sample_rng(seed: u64, epoch: u64, j: u64) -> Pcg64 {
 struct Job {
     sequences: Vec<Arc<PreparedSequence>>,
     frames: Vec<FrameRef>,
-    /// Position of each frame within its sequence's test frames (Eval).
+    /// Row of each frame in its sequence's init-pose CSV (Eval; `usize::MAX` if not a test frame).
     positions: Vec<usize>,
     config: LoaderConfig,
 }
@@ -100,7 +100,11 @@ impl Job {
                     Some(rows) => *rows.get(self.positions[j]).ok_or_else(|| DataError::Sample {
                         sequence: frame_name(seq),
                         frame: seq.index[f.row],
-                        what: format!("the init-pose rows end at {}, this is test frame {}", rows.len(), self.positions[j]),
+                        what: if self.positions[j] == usize::MAX {
+                            "not a test frame, but its sequence has init-pose rows".into()
+                        } else {
+                            format!("the init-pose rows end at {}, this is test frame {}", rows.len(), self.positions[j])
+                        },
                     })?,
                     None => Perturbation::sample(fallback, &mut rng),
                 };
@@ -133,17 +137,15 @@ impl Loader {
         if matches!(config.draw, Draw::Train { .. }) {
             order.shuffle(&mut sample_rng(config.seed, config.epoch, u64::MAX));
         }
-        // Position of each frame among its sequence's frames (the init-pose CSV row), in
-        // dataset order.
-        let mut seen: HashMap<String, usize> = HashMap::new();
-        let positions_in_order: Vec<usize> = frames
-            .iter()
-            .map(|f| {
-                let c = seen.entry(dataset.sequences[f.sequence].meta.sequence.clone()).or_default();
-                *c += 1;
-                *c - 1
-            })
-            .collect();
+        // Position of each frame among its sequence's test frames: its row in the sequence's
+        // init-pose CSV (§5.2), whatever subset of the split `frames` is.
+        let mut row_of: HashMap<(usize, usize), usize> = HashMap::new();
+        for (_, test) in dataset.test_frames_by_sequence() {
+            for (k, f) in test.iter().enumerate() {
+                row_of.insert((f.sequence, f.row), k);
+            }
+        }
+        let positions_in_order: Vec<usize> = frames.iter().map(|f| row_of.get(&(f.sequence, f.row)).copied().unwrap_or(usize::MAX)).collect();
         let job = Arc::new(Job {
             sequences: dataset.sequences.clone(),
             frames: order.iter().map(|&i| frames[i]).collect(),

@@ -40,8 +40,8 @@ pub struct PrepareReport {
     pub out: PathBuf,
     /// Frames in the file.
     pub frames: usize,
-    /// Frames built by this run (the rest came from an earlier, interrupted run or the file
-    /// was already complete).
+    /// Frames built and written by this run (the rest came from an earlier, interrupted run,
+    /// or the file was already complete); skipped frames are not counted.
     pub built: usize,
     /// Frames that could not be built: (GT index, reason).
     pub skipped: Vec<(usize, String)>,
@@ -94,19 +94,23 @@ pub fn prepare(frames: &dyn FrameSource, out_dir: &Path, threads: usize, progres
     let done = std::sync::atomic::AtomicUsize::new(0);
     let build = |n: usize| -> Result<bool> {
         let (part, skip) = (part_path(&parts_dir, n), skip_path(&parts_dir, n));
+        // Only frames written now count as built; a frame that cannot be built is recorded.
         let built = if part.is_file() || skip.is_file() {
             false
         } else {
             match frames.frame(n) {
-                Ok((frame, stats)) => prepared::write_part(&part, &frame, stats.window_events, stats.filtered_events)?,
+                Ok((frame, stats)) => {
+                    prepared::write_part(&part, &frame, stats.window_events, stats.filtered_events)?;
+                    true
+                }
                 Err(e @ (DataError::Frame { .. } | DataError::Events(_))) => {
                     let tmp = skip.with_extension("txt.tmp");
                     std::fs::write(&tmp, e.to_string()).map_err(io_err("write", &tmp))?;
                     std::fs::rename(&tmp, &skip).map_err(io_err("rename into place", &skip))?;
+                    false
                 }
                 Err(e) => return Err(e),
             }
-            true
         };
         progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1, total);
         Ok(built)

@@ -142,7 +142,7 @@ fn prepare_load_and_sample() {
     let written = lear_data::init_poses::write_test_csvs(&dataset, &range, 9, csvs.path()).unwrap();
     assert_eq!(written.len(), 1);
     let init_poses = lear_data::init_poses::read_test_csvs(&dataset, &range, csvs.path()).unwrap();
-    let eval = LoaderConfig {
+    let eval_config = || LoaderConfig {
         batch_size: 4,
         seed: 0,
         epoch: 0,
@@ -152,12 +152,27 @@ fn prepare_load_and_sample() {
         targets: Targets::None,
         draw: Draw::Eval { init_poses: init_poses.clone(), fallback: PerturbationRange::default() },
     };
+    let eval = eval_config();
     let test: Vec<_> = Loader::new(&dataset, dataset.frames(Split::Test), eval).unwrap().flat_map(|b| b.unwrap()).collect();
     assert_eq!(test.len(), 1);
     assert_eq!(test[0].perturbation, init_poses[SEQ][0]);
     assert!(test[0].gt.is_none());
     let (cw, ch) = (test[0].full_camera.width, test[0].full_camera.height);
     assert_eq!((test[0].crop.row_off, test[0].crop.col_off), ((ch - 64) / 2, (cw - 80) / 2));
+    // A subset of a test split still takes each frame's own CSV row.
+    let all_test = DatasetDescription {
+        sequences: vec![SequenceEntry { name: SEQ.into(), split: SequenceSplit::Test, margins: [0, 0], right_camera: false }],
+        ..dataset.description.clone()
+    };
+    let d3 = Dataset::open(out.path(), all_test).unwrap();
+    assert_eq!(d3.test.len(), 4);
+    let csv3 = tempfile::tempdir().unwrap();
+    lear_data::init_poses::write_test_csvs(&d3, &range, 5, csv3.path()).unwrap();
+    let rows3 = lear_data::init_poses::read_test_csvs(&d3, &range, csv3.path()).unwrap();
+    let subset = [d3.test[2]];
+    let eval3 = LoaderConfig { draw: Draw::Eval { init_poses: rows3.clone(), fallback: range }, ..eval_config() };
+    let got: Vec<_> = Loader::new(&d3, &subset, eval3).unwrap().flat_map(|b| b.unwrap()).collect();
+    assert_eq!(got[0].perturbation, rows3[SEQ][2]);
     let one = load(1);
     assert_eq!(one.iter().map(Vec::len).collect::<Vec<_>>(), vec![2, 1]);
     assert_eq!(one, load(2), "batches depend on the worker count");
