@@ -117,20 +117,30 @@ pub struct PrepareArgs {
     window_us: i64,
 }
 
-/// Every folder at or below `src` (two levels) holding a `<seq>_data.h5`, sorted.
-fn find_sequences(src: &Path) -> anyhow::Result<Vec<M3edFiles>> {
-    fn has_data(dir: &Path) -> bool {
-        std::fs::read_dir(dir).into_iter().flatten().flatten().any(|e| e.file_name().to_string_lossy().ends_with("_data.h5"))
-    }
+/// Every sequence (folder, name) at or below `src` (two levels) with a `<seq>_data.h5`, sorted.
+fn find_sequences(src: &Path) -> anyhow::Result<Vec<(PathBuf, String)>> {
+    let names_in = |dir: &Path| -> Vec<String> {
+        let mut names: Vec<String> = std::fs::read_dir(dir)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .filter_map(|e| e.file_name().to_str()?.strip_suffix("_data.h5").map(str::to_owned))
+            .collect();
+        names.sort();
+        names
+    };
     let mut dirs = vec![src.to_path_buf()];
     let mut found = Vec::new();
     for _depth in 0..3 {
         let mut next = Vec::new();
         for d in dirs {
-            if has_data(&d) {
-                found.push(d);
-            } else if let Ok(entries) = std::fs::read_dir(&d) {
-                next.extend(entries.flatten().map(|e| e.path()).filter(|p| p.is_dir()));
+            let names = names_in(&d);
+            if names.is_empty() {
+                if let Ok(entries) = std::fs::read_dir(&d) {
+                    next.extend(entries.flatten().map(|e| e.path()).filter(|p| p.is_dir()));
+                }
+            } else {
+                found.extend(names.into_iter().map(|n| (d.clone(), n)));
             }
         }
         dirs = next;
@@ -139,19 +149,7 @@ fn find_sequences(src: &Path) -> anyhow::Result<Vec<M3edFiles>> {
     if found.is_empty() {
         bail!("{}: no `<seq>_data.h5` in it or in its subfolders (M3ED layout)", src.display());
     }
-    let mut files = Vec::new();
-    for dir in found {
-        let entries = std::fs::read_dir(&dir)?;
-        let mut names: Vec<String> = entries
-            .flatten()
-            .filter_map(|e| e.file_name().to_str()?.strip_suffix("_data.h5").map(str::to_owned))
-            .collect();
-        names.sort();
-        for n in names {
-            files.push(M3edFiles { sequence: n.clone(), data: dir.join(format!("{n}_data.h5")), pose_gt: dir.join(format!("{n}_pose_gt.h5")), global_map: dir.join(format!("{n}_global.pcd")) });
-        }
-    }
-    Ok(files)
+    Ok(found)
 }
 
 /// The event-frame options of a `--window-us`, checked.
@@ -237,14 +235,13 @@ fn run_m3ed(a: PrepareArgs) -> anyhow::Result<()> {
     let opts = PrepareOptions { camera: a.camera, range: a.range, events: event_options(a.window_us, true)?, threads: a.output.threads };
     let sequences = find_sequences(&a.src)?;
     let mut tally = Tally::default();
-    for found in &sequences {
+    for (dir, name) in &sequences {
         // The three files must exist before any work starts (a clear message per file).
-        let dir = found.data.parent().unwrap_or(Path::new("."));
-        let result = match M3edFiles::named(dir, &found.sequence) {
-            Ok(files) => with_bar(&files.sequence, |progress| prepare_m3ed(&files, &a.output.out, &opts, progress))?,
+        let result = match M3edFiles::named(dir, name) {
+            Ok(files) => with_bar(name, |progress| prepare_m3ed(&files, &a.output.out, &opts, progress))?,
             Err(e) => Err(e),
         };
-        tally.add(&found.sequence, result);
+        tally.add(name, result);
     }
     tally.finish(sequences.len())
 }

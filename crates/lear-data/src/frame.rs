@@ -61,7 +61,7 @@ pub trait FrameSource: Sync {
 
 /// Builds [`Frame`]s from an opened M3ED sequence.
 pub struct M3edFrames {
-    /// The sequence.
+    /// The sequence (its `map` moved into the buckets: see [`M3edFrames::map`]).
     pub sequence: M3edSequence,
     map: BucketedMap,
     /// The local-map crop.
@@ -71,10 +71,16 @@ pub struct M3edFrames {
 }
 
 impl M3edFrames {
-    /// Prepares `sequence` for frame building (buckets its map once).
-    pub fn new(sequence: M3edSequence, range: MapRange, events: EventFrameOptions) -> Self {
-        let map = BucketedMap::new(sequence.map.clone());
+    /// Prepares `sequence` for frame building: its map moves into buckets once (so
+    /// `sequence.map` is empty afterwards; the points are [`M3edFrames::map`]), not copied.
+    pub fn new(mut sequence: M3edSequence, range: MapRange, events: EventFrameOptions) -> Self {
+        let map = BucketedMap::new(std::mem::take(&mut sequence.map));
         M3edFrames { sequence, map, range, events }
+    }
+
+    /// The global map in L0, in file order.
+    pub fn map(&self) -> &[Point3<f32>] {
+        self.map.points()
     }
 
     /// Number of GT poses (frame indices are `0..len()`; frame 0 has no events before it).
