@@ -1,86 +1,65 @@
 //! LEAR parity against the official PyTorch `Backbone_Edge_FF` (fixtures/parity/README.md):
 //! formula weights by name, and every stored intermediate (encoders, edge features, context,
 //! first lookup and enhancement, first warp, per-iteration states teacher-forced from the
-//! fixture's previous state, flows, edge logits and probabilities) within the README's
-//! recommended tolerances. Sizes and the iteration count come from the fixture, the folder from
-//! `LEAR_PARITY_FIXTURE`.
+//! fixture's previous state, flows, edge logits and probabilities) within the fixture folder's
+//! `tolerances.csv`. Sizes and the iteration count come from the fixture, the folder (and with it
+//! the tolerances) from `LEAR_PARITY_FIXTURE`.
 //!
 //! The README shows LEAR's recurrence amplifying float32 differences ~10× per iteration with
-//! formula weights, so iterations are checked teacher-forced; free-running values are checked
-//! only where the README gives a (non-chaotic) free tolerance.
+//! formula weights, so iterations are checked teacher-forced; free-running values (iteration 2
+//! on, `flow8_final`, the last `flow_up`) are checked only where the csv gives a free tolerance
+//! that is a number: not where it says `chaotic` or `none`, nor for a tensor without a row.
 
 mod common;
 
 use burn::tensor::{Device, Tensor};
 use common::{
-    Fixture, check_formula_sums, check_teacher_forced, fixture_iter_state, tensors_by_official_key,
+    Fixture, Tol, Tolerances, check_formula_sums, check_teacher_forced, fixture_dir,
+    fixture_iter_state, shipped_fixture_dir, tensors_by_official_key,
 };
 use lear_net::{
     BackboneEdgeFF, LearConfig, LearIterOutput, LearState, apply_formula, evloc_official_key,
     import_lear,
 };
 
-/// README "Recommended tolerances", lear: (tensor, atol free, atol forced); `None` = no free
-/// tolerance (encoders have no forced one; "chaotic" free rows are not checked free).
-const TOLERANCES: &[(&str, Option<f32>, Option<f32>)] = &[
-    ("f_d", Some(2e-2), None),
-    ("f_ev", Some(3e-4), None),
-    ("cnet_out", Some(2e-3), None),
-    ("corr_iter1", Some(6e-2), Some(6e-2)),
-    ("corr_enhanced_iter1", Some(4e-2), None),
-    ("coords1_iter1", Some(2e-3), Some(2e-3)),
-    ("flow8_iter1", Some(2e-3), Some(2e-3)),
-    ("hidden_iter1", Some(2e-2), Some(2e-2)),
-    ("coords1_iter2", Some(2e-2), Some(9e-4)),
-    ("flow8_iter2", Some(2e-2), Some(9e-4)),
-    ("hidden_iter2", Some(1e-1), Some(8e-3)),
-    ("coords1_iter3", Some(2e-1), Some(9e-4)),
-    ("flow8_iter3", Some(2e-1), Some(9e-4)),
-    ("hidden_iter3", None, Some(8e-3)),
-    ("flow_up_iter1", Some(5e-3), Some(5e-3)),
-    ("flow_up_iter2", Some(6e-2), Some(4e-3)),
-    ("flow_up_iter3", Some(7e-1), Some(3e-3)),
-    ("flow8_final", Some(2e-1), Some(9e-4)),
-    ("edge_feat4_init", Some(9e-3), None),
-    ("edge_feat5", Some(9e-3), None),
-    ("warped_event_iter1", Some(8e-3), None),
-    ("edge_hidden_iter1", Some(2.0), Some(2.0)),
-    ("edge_hidden_iter2", Some(3.0), Some(4e-1)),
-    ("edge_hidden_iter3", Some(8.0), Some(2e-1)),
-    ("edge_logit_iter1", Some(6e-2), Some(6e-2)),
-    ("edge_logit_iter2", Some(2e-1), Some(2e-2)),
-    ("edge_logit_iter3", Some(4e-1), Some(2e-2)),
-    ("edge_prob_iter1", Some(2e-3), Some(2e-3)),
-    ("edge_prob_iter2", Some(5e-3), Some(4e-4)),
-    ("edge_prob_iter3", Some(3e-2), Some(9e-4)),
-];
-
-fn row(tensor: &str) -> Option<(Option<f32>, Option<f32>)> {
-    TOLERANCES
-        .iter()
-        .find(|(n, _, _)| *n == tensor)
-        .map(|&(_, free, forced)| (free, forced))
+/// The fixture's `tolerances.csv` row for `tensor`: (free, forced).
+fn row(tols: &Tolerances, tensor: &str) -> Option<(Tol, Tol)> {
+    tols.get("lear", tensor)
 }
 
-/// Teacher-forced (and first-iteration) tolerance: the README's, or for tensors it has no row for
-/// (another fixture with more iterations) its rule of thumb for forced LEAR iterations,
+/// Teacher-forced (and first-iteration) tolerance: the csv's, or for a tensor it has no row for
+/// (another fixture with more iterations) the rule of thumb for forced LEAR iterations,
 /// 1e-2 · max|x|.
-fn atol_forced(fx: &Fixture, tensor: &str) -> f32 {
-    row(tensor)
-        .and_then(|(_, forced)| forced)
-        .unwrap_or_else(|| 1e-2 * fx.max_abs(tensor))
+fn atol_forced(fx: &Fixture, tols: &Tolerances, tensor: &str) -> Tol {
+    row(tols, tensor)
+        .map(|(_, forced)| forced)
+        .unwrap_or_else(|| Tol::Atol(1e-2 * fx.max_abs(tensor)))
 }
 
-/// Encoder tolerance: the README's, or its rule of thumb 1e-3 · max|x|.
-fn atol_encoder(fx: &Fixture, tensor: &str) -> f32 {
-    row(tensor)
-        .and_then(|(free, _)| free)
-        .unwrap_or_else(|| 1e-3 * fx.max_abs(tensor))
+/// Encoder (and other compared-once) tolerance: the csv's free column, or for a tensor it has no
+/// row for the rule of thumb 1e-3 · max|x|.
+fn atol_encoder(fx: &Fixture, tols: &Tolerances, tensor: &str) -> Tol {
+    row(tols, tensor)
+        .map(|(free, _)| free)
+        .unwrap_or_else(|| Tol::Atol(1e-3 * fx.max_abs(tensor)))
 }
 
-/// Free-running tolerance where the README gives one that is not "chaotic".
-fn atol_free(tensor: &str) -> Option<f32> {
-    row(tensor).and_then(|(free, _)| free)
+/// Free-running tolerance (iteration 2 on): the csv's free column, which [`Fixture::check_tol`]
+/// does not compare where it is `chaotic` or `none`; a tensor without a row is not compared
+/// free-running at all (`None`).
+fn atol_free(tols: &Tolerances, tensor: &str) -> Option<Tol> {
+    row(tols, tensor).map(|(free, _)| free)
+}
+
+/// Compares `tensor` free-running where the csv gives it a free tolerance (see [`atol_free`]).
+#[track_caller]
+fn check_free(fx: &Fixture, tols: &Tolerances, tensor: &str, actual: Tensor<4>) {
+    match atol_free(tols, tensor) {
+        Some(tol) => {
+            fx.check_tol(tensor, actual, tol);
+        }
+        None => fx.skip(tensor, "no row in tolerances.csv"),
+    }
 }
 
 fn formula_model(device: &Device) -> BackboneEdgeFF {
@@ -123,6 +102,7 @@ fn iteration_tensors(k: usize, out: &LearIterOutput) -> Vec<(String, Tensor<4>)>
 fn lear_matches_the_official_intermediates() {
     let device = common::device();
     let fx = Fixture::load("lear.safetensors");
+    let tols = Tolerances::read(fixture_dir());
     let (h, w, iters) = (
         fx.meta_usize("H"),
         fx.meta_usize("W"),
@@ -142,7 +122,7 @@ fn lear_matches_the_official_intermediates() {
         ("edge_feat4_init", encoded.edges.e4.clone()),
         ("edge_feat5", encoded.edges.e5.clone()),
     ] {
-        fx.check(name, t, atol_encoder(&fx, name));
+        fx.check_tol(name, t, atol_encoder(&fx, &tols, name));
     }
     // The initial edge list's shapes [x_edge, e1..e5], stored as a 6×4 float tensor.
     let e = &encoded.edges;
@@ -171,34 +151,32 @@ fn lear_matches_the_official_intermediates() {
     for k in 1..=iters {
         let out = model.step(&rec, state, true);
         if k == 1 {
-            fx.check(
+            fx.check_tol(
                 "corr_iter1",
                 out.corr.clone(),
-                atol_forced(&fx, "corr_iter1"),
+                atol_forced(&fx, &tols, "corr_iter1"),
             );
-            fx.check(
+            fx.check_tol(
                 "corr_enhanced_iter1",
                 out.corr_enhanced.clone(),
-                atol_encoder(&fx, "corr_enhanced_iter1"),
+                atol_encoder(&fx, &tols, "corr_enhanced_iter1"),
             );
             let warped = out.warped_event.clone().expect("IFR warps");
-            fx.check(
+            fx.check_tol(
                 "warped_event_iter1",
                 warped,
-                atol_encoder(&fx, "warped_event_iter1"),
+                atol_encoder(&fx, &tols, "warped_event_iter1"),
             );
         }
         for (name, t) in iteration_tensors(k, &out) {
             if k == 1 {
-                fx.check(&name, t, atol_forced(&fx, &name));
-            } else if let Some(atol) = atol_free(&name) {
-                fx.check(&name, t, atol);
+                fx.check_tol(&name, t, atol_forced(&fx, &tols, &name));
+            } else {
+                check_free(&fx, &tols, &name, t);
             }
         }
-        if k == iters
-            && let Some(atol) = atol_free("flow8_final")
-        {
-            fx.check("flow8_final", out.flow8.clone(), atol);
+        if k == iters {
+            check_free(&fx, &tols, "flow8_final", out.flow8.clone());
         }
         state = out.state;
     }
@@ -220,7 +198,7 @@ fn lear_matches_the_official_intermediates() {
             }
             named
         },
-        |name| atol_forced(&fx, name),
+        |name| atol_forced(&fx, &tols, name),
     );
 
     // The one-call inference API returns what the step-by-step run gives: the official
@@ -231,20 +209,18 @@ fn lear_matches_the_official_intermediates() {
         (out.flow_up_all.len(), out.edge_prob_all.len()),
         (iters, iters)
     );
-    fx.check(
+    fx.check_tol(
         "flow_up_iter1",
         out.flow_up_all[0].clone(),
-        atol_forced(&fx, "flow_up_iter1"),
+        atol_forced(&fx, &tols, "flow_up_iter1"),
     );
-    fx.check(
+    fx.check_tol(
         "edge_prob_iter1",
         out.edge_prob_all[0].clone(),
-        atol_forced(&fx, "edge_prob_iter1"),
+        atol_forced(&fx, &tols, "edge_prob_iter1"),
     );
     let last = format!("flow_up_iter{iters}");
-    if let Some(atol) = atol_free(&last) {
-        fx.check(&last, out.flow_up, atol);
-    }
+    check_free(&fx, &tols, &last, out.flow_up);
     fx.assert_all_within_tolerance();
 }
 
@@ -276,6 +252,85 @@ fn importing_a_lear_formula_checkpoint_gives_the_formula_weights() {
         assert!(
             v == values,
             "`{key}`: imported values differ from the formula"
+        );
+    }
+}
+
+/// Every lear row of the fixture's `tolerances.csv` names a tensor of `lear.safetensors` (a
+/// misspelt name would leave the tensor unchecked free-running, or to the rule of thumb).
+#[test]
+fn every_lear_tolerance_row_names_a_fixture_tensor() {
+    let tols = Tolerances::read(fixture_dir());
+    let fx = Fixture::load("lear.safetensors");
+    let unknown: Vec<&str> = tols
+        .tensors("lear")
+        .into_iter()
+        .filter(|t| !fx.has(t))
+        .collect();
+    assert!(
+        unknown.is_empty(),
+        "{}: lear rows for tensors lear.safetensors lacks: {unknown:?}",
+        tols.path.display()
+    );
+}
+
+/// The tolerances this test had hard-coded before it read `tolerances.csv`: (tensor, free,
+/// forced); `None` free = "chaotic", `None` forced = no teacher-forced check.
+const HARD_CODED_BEFORE_CSV: &[(&str, Option<f32>, Option<f32>)] = &[
+    ("f_d", Some(2e-2), None),
+    ("f_ev", Some(3e-4), None),
+    ("cnet_out", Some(2e-3), None),
+    ("corr_iter1", Some(6e-2), Some(6e-2)),
+    ("corr_enhanced_iter1", Some(4e-2), None),
+    ("coords1_iter1", Some(2e-3), Some(2e-3)),
+    ("flow8_iter1", Some(2e-3), Some(2e-3)),
+    ("hidden_iter1", Some(2e-2), Some(2e-2)),
+    ("coords1_iter2", Some(2e-2), Some(9e-4)),
+    ("flow8_iter2", Some(2e-2), Some(9e-4)),
+    ("hidden_iter2", Some(1e-1), Some(8e-3)),
+    ("coords1_iter3", Some(2e-1), Some(9e-4)),
+    ("flow8_iter3", Some(2e-1), Some(9e-4)),
+    ("hidden_iter3", None, Some(8e-3)),
+    ("flow_up_iter1", Some(5e-3), Some(5e-3)),
+    ("flow_up_iter2", Some(6e-2), Some(4e-3)),
+    ("flow_up_iter3", Some(7e-1), Some(3e-3)),
+    ("flow8_final", Some(2e-1), Some(9e-4)),
+    ("edge_feat4_init", Some(9e-3), None),
+    ("edge_feat5", Some(9e-3), None),
+    ("warped_event_iter1", Some(8e-3), None),
+    ("edge_hidden_iter1", Some(2.0), Some(2.0)),
+    ("edge_hidden_iter2", Some(3.0), Some(4e-1)),
+    ("edge_hidden_iter3", Some(8.0), Some(2e-1)),
+    ("edge_logit_iter1", Some(6e-2), Some(6e-2)),
+    ("edge_logit_iter2", Some(2e-1), Some(2e-2)),
+    ("edge_logit_iter3", Some(4e-1), Some(2e-2)),
+    ("edge_prob_iter1", Some(2e-3), Some(2e-3)),
+    ("edge_prob_iter2", Some(5e-3), Some(4e-4)),
+    ("edge_prob_iter3", Some(3e-2), Some(9e-4)),
+];
+
+/// The shipped `tolerances.csv` (fixtures/parity, whatever `LEAR_PARITY_FIXTURE` says) has a row
+/// for every tensor of the old hard-coded table, none of them looser: a number at most the old
+/// one wherever the old table had a number, `chaotic` where it had no free tolerance, `none`
+/// where it had no forced one.
+#[test]
+fn the_shipped_tolerances_csv_keeps_the_hard_coded_lear_tolerances() {
+    let tols = Tolerances::read(shipped_fixture_dir());
+    let not_looser = |csv: Tol, old: Option<f32>, otherwise: Tol| match old {
+        Some(old) => matches!(csv, Tol::Atol(a) if a <= old),
+        None => csv == otherwise,
+    };
+    for &(tensor, free, forced) in HARD_CODED_BEFORE_CSV {
+        let (csv_free, csv_forced) = tols
+            .get("lear", tensor)
+            .unwrap_or_else(|| panic!("{}: no lear row for `{tensor}`", tols.path.display()));
+        assert!(
+            not_looser(csv_free, free, Tol::Chaotic),
+            "lear `{tensor}` free: csv {csv_free:?}, hard-coded {free:?}"
+        );
+        assert!(
+            not_looser(csv_forced, forced, Tol::None),
+            "lear `{tensor}` forced: csv {csv_forced:?}, hard-coded {forced:?}"
         );
     }
 }

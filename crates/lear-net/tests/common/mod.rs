@@ -1,10 +1,11 @@
 //! Helpers for the parity tests against `fixtures/parity` (its README: formula weights,
-//! tensor names, tolerances). Shared by the EVLoc and LEAR parity tests.
+//! tensor names; its `tolerances.csv`: the tolerances). Shared by the EVLoc and LEAR parity
+//! tests.
 #![allow(dead_code)] // each test binary uses a different subset
 
 use std::cell::RefCell;
 use std::collections::HashMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use burn::module::Module;
 use burn::store::{BurnToPyTorchAdapter, ModuleSnapshot};
@@ -39,12 +40,7 @@ pub const BACKEND: &str = if cfg!(feature = "tch") {
 pub fn fixture_dir() -> PathBuf {
     std::env::var_os("LEAR_PARITY_FIXTURE")
         .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(concat!(
-                env!("CARGO_MANIFEST_DIR"),
-                "/../../fixtures/parity"
-            ))
-        })
+        .unwrap_or_else(shipped_fixture_dir)
 }
 
 /// A file of the fixture folder; panics with a hint when it is missing (never skips).
@@ -203,6 +199,35 @@ impl Fixture {
         );
     }
 
+    /// [`Fixture::check`] against a tolerance of the fixture's `tolerances.csv`: compares when
+    /// it is a number; for `chaotic` and `none` prints that the comparison is not made and
+    /// returns `None`.
+    #[track_caller]
+    pub fn check_tol<const D: usize>(
+        &self,
+        tensor: &str,
+        actual: Tensor<D>,
+        tol: Tol,
+    ) -> Option<f32> {
+        match tol {
+            Tol::Atol(atol) => Some(self.check(tensor, actual, atol)),
+            Tol::Chaotic => {
+                self.skip(tensor, "chaotic in tolerances.csv");
+                None
+            }
+            Tol::None => {
+                self.skip(tensor, "`none` in tolerances.csv");
+                None
+            }
+        }
+    }
+
+    /// Prints that `tensor` is not compared at this stage, and why.
+    pub fn skip(&self, tensor: &str, why: &str) {
+        let stage = *self.stage.borrow();
+        println!("[{BACKEND}] {stage:<7} {tensor:<24} not checked ({why})");
+    }
+
     /// max |x| of a fixture tensor (for blanket relative tolerances).
     pub fn max_abs(&self, tensor: &str) -> f32 {
         self.raw(tensor).1.iter().fold(0.0, |m, v| m.max(v.abs()))
@@ -220,7 +245,7 @@ impl Drop for Fixture {
 }
 
 /// The fixture's flow state after iteration `k`: `coords1_iter{k}` and `hidden_iter{k}`, the
-/// teacher-forcing input of iteration k + 1 (README "Recommended tolerances").
+/// teacher-forcing input of iteration k + 1 (README "Tolerances").
 pub fn fixture_iter_state(fx: &Fixture, k: usize, device: &Device) -> IterState {
     IterState {
         coords1: fx.tensor(&format!("coords1_iter{k}"), device),
@@ -230,23 +255,174 @@ pub fn fixture_iter_state(fx: &Fixture, k: usize, device: &Device) -> IterState 
 
 /// The README's teacher-forced check: for every iteration K = 2..=`iters`, run iteration K with
 /// `step` from the fixture's state after K − 1 (`state_after(K − 1)`), and check every tensor
-/// `outputs(K, &output)` names against `atol(name)`. (K = 1 is the same forced and free.)
+/// `outputs(K, &output)` names against `atol(name)` ([`Fixture::check_tol`]: not compared where
+/// that is `chaotic` or `none`). (K = 1 is the same forced and free.)
 pub fn check_teacher_forced<S, O>(
     fx: &Fixture,
     iters: usize,
     state_after: impl Fn(usize) -> S,
     step: impl Fn(S) -> O,
     outputs: impl Fn(usize, &O) -> Vec<(String, Tensor<4>)>,
-    atol: impl Fn(&str) -> f32,
+    atol: impl Fn(&str) -> Tol,
 ) {
     fx.set_stage("forced");
     for k in 2..=iters {
         let out = step(state_after(k - 1));
         for (name, t) in outputs(k, &out) {
             let tol = atol(&name);
-            fx.check(&name, t, tol);
+            fx.check_tol(&name, t, tol);
         }
     }
+}
+
+/// One tolerance of `tolerances.csv`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Tol {
+    /// Largest allowed max |ours − fixture|.
+    Atol(f32),
+    /// `chaotic`: the free-running comparison cannot tell a right implementation from a wrong
+    /// one; it is not made (the tensor is compared teacher-forced only).
+    Chaotic,
+    /// `none`: there is no such comparison for this tensor (e.g. teacher-forced encoders).
+    None,
+}
+
+impl Tol {
+    /// The number, if this is one.
+    pub fn atol(self) -> Option<f32> {
+        match self {
+            Tol::Atol(a) => Some(a),
+            Tol::Chaotic | Tol::None => None,
+        }
+    }
+}
+
+/// A fixture folder's `tolerances.csv`: per (arch, tensor), the free-running and the
+/// teacher-forced tolerance.
+///
+/// The format: `#` comment lines and blank lines are skipped (CRLF is accepted); the first other
+/// line is the header `arch,tensor,atol_free,atol_forced`; then one row per tensor, `arch` being
+/// `evloc` or `lear`, each tolerance a non-negative finite float, `chaotic` or `none`. Anything
+/// else panics naming the file, the line and the field.
+#[derive(Debug)]
+pub struct Tolerances {
+    /// The file, for messages.
+    pub path: PathBuf,
+    /// (arch, tensor) → (free, forced, line number).
+    rows: HashMap<(String, String), (Tol, Tol, usize)>,
+}
+
+/// The header line of `tolerances.csv`.
+pub const TOLERANCES_HEADER: &str = "arch,tensor,atol_free,atol_forced";
+
+impl Tolerances {
+    /// Reads `fixture_dir/tolerances.csv`; panics when it is missing or malformed.
+    pub fn read(fixture_dir: impl AsRef<Path>) -> Self {
+        let path = fixture_dir.as_ref().join("tolerances.csv");
+        let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
+            panic!(
+                "cannot read {}: {e}; every parity fixture folder needs a tolerances.csv \
+                 ({TOLERANCES_HEADER}; see fixtures/parity/README.md)",
+                path.display()
+            )
+        });
+        Self::parse(&text, &path)
+    }
+
+    /// Parses the text of a `tolerances.csv`; `path` names it in messages.
+    pub fn parse(text: &str, path: &Path) -> Self {
+        let file = path.display();
+        let mut rows: HashMap<(String, String), (Tol, Tol, usize)> = HashMap::new();
+        let mut header_seen = false;
+        // A byte-order mark (spreadsheet exports) is not part of the header.
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+        for (i, line) in text.lines().enumerate() {
+            let n = i + 1;
+            let line = line.trim_end_matches('\r');
+            if line.trim().is_empty() || line.trim_start().starts_with('#') {
+                continue;
+            }
+            let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+            if !header_seen {
+                assert!(
+                    fields.join(",") == TOLERANCES_HEADER,
+                    "{file}:{n}: expected the header `{TOLERANCES_HEADER}`, found `{line}`"
+                );
+                header_seen = true;
+                continue;
+            }
+            assert!(
+                fields.len() == 4,
+                "{file}:{n}: expected 4 comma-separated fields ({TOLERANCES_HEADER}), found {}: `{line}`",
+                fields.len()
+            );
+            let (arch, tensor) = (fields[0], fields[1]);
+            assert!(
+                arch == "evloc" || arch == "lear",
+                "{file}:{n}: field arch: `{arch}` is neither `evloc` nor `lear`"
+            );
+            assert!(!tensor.is_empty(), "{file}:{n}: field tensor is empty");
+            let free = parse_tol(fields[2], &file, n, "atol_free");
+            let forced = parse_tol(fields[3], &file, n, "atol_forced");
+            if let Some(&(_, _, first)) = rows.get(&(arch.to_string(), tensor.to_string())) {
+                panic!(
+                    "{file}:{n}: a second row for {arch} `{tensor}` (the first is line {first})"
+                );
+            }
+            rows.insert((arch.to_string(), tensor.to_string()), (free, forced, n));
+        }
+        assert!(header_seen, "{file}: no header line `{TOLERANCES_HEADER}`");
+        Self {
+            path: path.to_path_buf(),
+            rows,
+        }
+    }
+
+    /// (free, forced) for `tensor` of `arch`, or `None` when the file has no row for it.
+    pub fn get(&self, arch: &str, tensor: &str) -> Option<(Tol, Tol)> {
+        self.rows
+            .get(&(arch.to_string(), tensor.to_string()))
+            .map(|&(free, forced, _)| (free, forced))
+    }
+
+    /// The tensors of `arch` the file has rows for, sorted.
+    pub fn tensors(&self, arch: &str) -> Vec<&str> {
+        let mut names: Vec<&str> = self
+            .rows
+            .keys()
+            .filter(|(a, _)| a == arch)
+            .map(|(_, t)| t.as_str())
+            .collect();
+        names.sort_unstable();
+        names
+    }
+}
+
+/// One tolerance field: `chaotic`, `none`, or a non-negative finite float.
+fn parse_tol(field: &str, file: &impl std::fmt::Display, line: usize, name: &str) -> Tol {
+    match field {
+        "chaotic" => Tol::Chaotic,
+        "none" => Tol::None,
+        _ => {
+            let v: f32 = field.parse().unwrap_or_else(|e| {
+                panic!("{file}:{line}: field {name}: `{field}` is not a float, `chaotic` or `none` ({e})")
+            });
+            assert!(
+                v.is_finite() && v >= 0.0,
+                "{file}:{line}: field {name}: `{field}` is not a non-negative finite tolerance"
+            );
+            Tol::Atol(v)
+        }
+    }
+}
+
+/// The repository's own fixture folder (`fixtures/parity`), whatever `LEAR_PARITY_FIXTURE` says:
+/// for the tests of the shipped `tolerances.csv`.
+pub fn shipped_fixture_dir() -> PathBuf {
+    PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../fixtures/parity"
+    ))
 }
 
 /// One line of `state_dict_keys_*.txt`.
