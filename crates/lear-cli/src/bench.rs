@@ -14,6 +14,8 @@ pub enum BenchCommand {
     Net(crate::bench_net::NetBenchArgs),
     /// Time to build training batches from a prepared dataset (docs/benchmarks.md, Data).
     Loader(crate::dataset::BenchLoaderArgs),
+    /// One training step (forward, losses, backward, clipping, AdamW) on a synthetic batch.
+    Train(crate::train::BenchTrainArgs),
 }
 
 /// Runs one benchmark.
@@ -24,5 +26,6 @@ pub fn run(cmd: BenchCommand) -> anyhow::Result<()> {
         BenchCommand::Depth(args) => crate::depth::run_bench(args),
         BenchCommand::Net(args) => crate::bench_net::run(args),
         BenchCommand::Loader(args) => crate::dataset::run_bench_loader(args),
+        BenchCommand::Train(args) => crate::train::run_bench_train(args),
     }
 }

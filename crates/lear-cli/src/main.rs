@@ -19,6 +19,7 @@ mod pnp;
 mod prepare;
 mod preview;
 mod simulate;
+mod train;
 
 #[derive(Parser)]
 #[command(name = "lear", version, about = "Event-camera localisation in LiDAR maps (LEAR, EVLoc)")]
@@ -56,6 +57,10 @@ enum Command {
     Prepare(prepare::PrepareCommand),
     /// Simulate a synthetic sequence (events, LiDAR map, GT poses) in the M3ED layout.
     Simulate(simulate::SimulateArgs),
+    /// Train EVLoc, LEAR or an ablation on a prepared dataset (stops and resumes at any step).
+    Train(train::TrainArgs),
+    /// Evaluate a checkpoint on a split: the paper's errors, EPE, runtime, figures.
+    Eval(train::EvalArgs),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -76,5 +81,7 @@ fn main() -> anyhow::Result<()> {
         Command::Pnp(args) => pnp::run(args),
         Command::Prepare(cmd) => prepare::run(cmd),
         Command::Simulate(args) => simulate::run(args),
+        Command::Train(args) => train::run_train(args),
+        Command::Eval(args) => train::run_eval_command(args),
     }
 }

@@ -124,12 +124,20 @@ pub struct Loader {
     receivers: Vec<Receiver<Result<Vec<Sample>>>>,
     handles: Vec<JoinHandle<()>>,
     next: usize,
+    first: usize,
     batches: usize,
 }
 
 impl Loader {
     /// Starts the workers on `frames` of `dataset` (a split's frame list).
     pub fn new(dataset: &Dataset, frames: &[FrameRef], config: LoaderConfig) -> Result<Self> {
+        Self::starting_at(dataset, frames, config, 0)
+    }
+
+    /// Like [`Loader::new`], but the first batch yielded is batch `first_batch` of the epoch
+    /// (the same samples [`Loader::new`] would yield there): a resumed training run continues
+    /// mid-epoch without building the batches it already trained on.
+    pub fn starting_at(dataset: &Dataset, frames: &[FrameRef], config: LoaderConfig, first_batch: usize) -> Result<Self> {
         if config.batch_size == 0 || config.workers == 0 {
             return Err(DataError::Invalid { path: "loader".into(), what: "batch size and workers must be positive".into() });
         }
@@ -153,15 +161,16 @@ impl Loader {
             config: config.clone(),
         });
         let batches = frames.len().div_ceil(config.batch_size);
+        let first = first_batch.min(batches);
         let mut receivers = Vec::new();
         let mut handles = Vec::new();
-        for w in 0..config.workers.min(batches.max(1)) {
+        let stride = config.workers.min((batches - first).max(1));
+        for w in 0..stride {
             let (tx, rx): (SyncSender<Result<Vec<Sample>>>, _) = sync_channel(config.prefetch.max(1));
             let job = Arc::clone(&job);
-            let stride = config.workers.min(batches.max(1));
             handles.push(std::thread::spawn(move || {
                 let b_size = job.config.batch_size;
-                for b in (w..batches).step_by(stride) {
+                for b in (first + w..batches).step_by(stride) {
                     let range = b * b_size..((b + 1) * b_size).min(job.frames.len());
                     let batch: Result<Vec<Sample>> = range.map(|j| job.sample(j)).collect();
                     if tx.send(batch).is_err() {
@@ -171,17 +180,17 @@ impl Loader {
             }));
             receivers.push(rx);
         }
-        Ok(Loader { receivers, handles, next: 0, batches })
+        Ok(Loader { receivers, handles, next: first, first, batches })
     }
 
-    /// Number of batches.
+    /// Number of batches this loader yields (the epoch's, less those before the first batch).
     pub fn len(&self) -> usize {
-        self.batches
+        self.batches - self.first
     }
 
-    /// Whether there is no batch.
+    /// Whether there is no batch to yield.
     pub fn is_empty(&self) -> bool {
-        self.batches == 0
+        self.len() == 0
     }
 }
 
@@ -191,7 +200,7 @@ impl Iterator for Loader {
         if self.next >= self.batches {
             return None;
         }
-        let rx = &self.receivers[self.next % self.receivers.len()];
+        let rx = &self.receivers[(self.next - self.first) % self.receivers.len()];
         self.next += 1;
         Some(rx.recv().unwrap_or_else(|_| Err(DataError::Invalid { path: "loader".into(), what: "a worker thread died".into() })))
     }

@@ -176,6 +176,20 @@ fn prepare_load_and_sample() {
     let one = load(1);
     assert_eq!(one.iter().map(Vec::len).collect::<Vec<_>>(), vec![2, 1]);
     assert_eq!(one, load(2), "batches depend on the worker count");
+    // A loader started at batch 1 yields exactly the epoch's batches from there on.
+    let train_config = LoaderConfig {
+        batch_size: 2,
+        seed: 3,
+        epoch: 1,
+        workers: 2,
+        prefetch: 2,
+        sample: sample_opts(),
+        targets: Targets::Training,
+        draw: Draw::Train { perturbation: PerturbationRange::default(), augment: Default::default() },
+    };
+    let tail = Loader::starting_at(&dataset, dataset.frames(Split::Train), train_config, 1).unwrap();
+    assert_eq!(tail.len(), 1);
+    assert_eq!(tail.map(|b| b.unwrap()).collect::<Vec<_>>(), one[1..].to_vec());
     for s in one.iter().flatten() {
         assert_eq!((s.event_input.width, s.event_input.height, s.depth_input.width), (80, 64, 80));
         assert!(s.event_input.data.iter().all(|v| (0.0..=1.0).contains(v)));

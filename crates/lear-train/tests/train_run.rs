@@ -1,0 +1,179 @@
+//! End to end on a simulated sequence, through the same readers as real M3ED files:
+//! simulate → prepare → train (overfitting two samples; a run stopped and resumed equal to an
+//! uninterrupted one) → evaluate.
+
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+
+use burn::module::{Module, ModuleVisitor, Param};
+use burn::tensor::{Device, Tensor};
+use lear_data::description::{DatasetDescription, SequenceEntry, SequenceSplit};
+use lear_data::prepare::prepare_m3ed;
+use lear_data::{Camera, Draw, EventFrameOptions, Loader, LoaderConfig, M3edFiles, MapRange, PrepareOptions, Split, Targets};
+use lear_net::BackboneEvent;
+use lear_sim::{LidarConfig, M3edWriter, SimConfig, preset, simulate};
+use lear_train::checkpoint::RunDir;
+use lear_train::config::{Arch, NetSize, OptimizerConfig};
+use lear_train::eval_run::{EvalRequest, run_eval};
+use lear_train::train::{Trainer, open_dataset};
+use lear_train::{Event, TrainConfig, train};
+
+const SEQ: &str = "sim_indoor_3";
+
+/// A prepared dataset of one simulated indoor sequence (1.6 s, 192×144 events → 96×72 frames)
+/// and its description: temporal split, a fifth of the training frames validate.
+fn dataset(root: &Path) -> (PathBuf, PathBuf) {
+    let src = root.join("raw");
+    let data = root.join("prepared");
+    std::fs::create_dir_all(&src).unwrap();
+    let scene = preset("indoor", 3).expect("preset");
+    let config = SimConfig { seconds: 1.6, width: 192, height: 144, seed: 3, lidar: LidarConfig { columns: 256, beams: 32, ..LidarConfig::default() }, ..SimConfig::default() };
+    let mut writer = M3edWriter::create(&src, SEQ, "lear-train test").expect("writer");
+    let seq = simulate(&scene, &config, &mut writer, &mut |_| {}).expect("simulate");
+    writer.finish(&seq).expect("finish");
+    let files = M3edFiles::in_dir(&src).expect("files");
+    let opts = PrepareOptions { camera: Camera::Left, range: MapRange::Indoor, events: EventFrameOptions::default(), threads: 2 };
+    prepare_m3ed(&files, &data, &opts, &|_, _| {}).expect("prepare");
+    let description = DatasetDescription {
+        name: "sim".into(),
+        val_fraction: 0.2,
+        sequences: vec![SequenceEntry { name: SEQ.into(), split: SequenceSplit::Temporal, margins: [0, 0], right_camera: false }],
+    };
+    let path = root.join("sim.toml");
+    std::fs::write(&path, toml::to_string(&description).unwrap()).unwrap();
+    (data, path)
+}
+
+fn tiny_config(data: &Path, description: &Path) -> TrainConfig {
+    TrainConfig {
+        arch: Arch::Evloc,
+        net: NetSize::Tiny,
+        data: Some(data.to_path_buf()),
+        description: Some(description.to_path_buf()),
+        crop_width: 64,
+        crop_height: 48,
+        train_iters: 3,
+        test_iters: 3,
+        workers: 2,
+        ..TrainConfig::default()
+    }
+}
+
+/// Every float parameter's values, in visiting order.
+fn weights<M: Module>(model: &M) -> Vec<Vec<f32>> {
+    struct Collect(Vec<Vec<f32>>);
+    impl ModuleVisitor for Collect {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            self.0.push(param.val().into_data().try_into_vec_as::<f32>().unwrap());
+        }
+    }
+    let mut c = Collect(Vec::new());
+    model.visit(&mut c);
+    c.0
+}
+
+/// The metrics rows without the timing columns (forward_ms, backward_ms, optim_ms).
+fn metrics_without_times(path: &Path) -> Vec<String> {
+    std::fs::read_to_string(path).unwrap().lines().map(|l| l.split(',').enumerate().filter(|(i, _)| !(8..=10).contains(i)).map(|(_, v)| v).collect::<Vec<_>>().join(",")).collect()
+}
+
+#[test]
+fn a_tiny_evloc_overfits_two_samples() {
+    let root = tempfile::tempdir().unwrap();
+    let (data, description) = dataset(root.path());
+    let steps = 60;
+    let config = TrainConfig { steps, optimizer: OptimizerConfig { lr: 2e-3, ..OptimizerConfig::default() }, ..tiny_config(&data, &description) };
+    let dataset = open_dataset(&config).unwrap();
+    let loader = LoaderConfig {
+        batch_size: 2,
+        seed: 1,
+        epoch: 0,
+        workers: 1,
+        prefetch: 1,
+        sample: config.sample_options(),
+        targets: Targets::Training,
+        draw: Draw::Train { perturbation: config.perturbation.range(), augment: config.augment },
+    };
+    let samples = Loader::new(&dataset, dataset.frames(Split::Train), loader).unwrap().next().unwrap().unwrap();
+    assert_eq!(samples.len(), 2);
+    let mut trainer = Trainer::<BackboneEvent>::new(&config, &Device::flex()).unwrap();
+    let mut losses = Vec::new();
+    for s in 0..steps {
+        let stats = trainer.step(&samples, s, 0).unwrap();
+        assert!(stats.loss.is_finite() && stats.grad_norm.is_finite(), "step {s}: {stats:?}");
+        losses.push(stats.loss);
+    }
+    let first = losses[0];
+    let last = losses[steps - 5..].iter().sum::<f64>() / 5.0;
+    eprintln!("overfit: loss {first:.3} → {last:.3} in {steps} steps");
+    // Measured 24.4 → 5.3 (4.6×); the bound leaves room for other CPUs’ rounding.
+    assert!(last < first / 3.0, "loss {first} → {last}: expected a fall by 3× in {steps} steps");
+}
+
+#[test]
+fn a_stopped_and_resumed_run_equals_an_uninterrupted_one_and_evaluates() {
+    let root = tempfile::tempdir().unwrap();
+    let (data, description) = dataset(root.path());
+    let config = TrainConfig { steps: 6, checkpoint_every: 2, val_every: 3, val_frames: 2, keep_checkpoints: 5, ..tiny_config(&data, &description) };
+    let device = Device::flex();
+
+    let whole = RunDir::new(&root.path().join("whole"));
+    let outcome = train(&config, &whole, false, &device, &mut |_| ControlFlow::Continue(())).unwrap();
+    assert_eq!((outcome.steps, outcome.ran), (6, 6));
+    assert!(outcome.best.is_some());
+
+    // Stopped after step 3 (checkpoint 2 written, step 3 logged): the resume repeats step 3.
+    let split = RunDir::new(&root.path().join("split"));
+    let stopped = train(&config, &split, false, &device, &mut |e| match e {
+        Event::Step(s) if s.step == 3 => ControlFlow::Break(()),
+        _ => ControlFlow::Continue(()),
+    })
+    .unwrap();
+    assert_eq!(stopped.steps, 3);
+    assert_eq!(split.latest().unwrap().unwrap().0, 2);
+    let refused = train(&config, &split, false, &device, &mut |_| ControlFlow::Continue(())).unwrap_err().to_string();
+    assert!(refused.contains("--resume"), "{refused}");
+    let other = TrainConfig { train_iters: 4, ..config.clone() };
+    let mismatch = train(&other, &split, true, &device, &mut |_| ControlFlow::Continue(())).unwrap_err().to_string();
+    assert!(mismatch.contains("config.toml"), "{mismatch}");
+    let resumed = train(&config, &split, true, &device, &mut |_| ControlFlow::Continue(())).unwrap();
+    assert_eq!((resumed.steps, resumed.ran), (6, 4));
+    assert_eq!(resumed.best, outcome.best);
+
+    let load = |run: &RunDir| lear_train::checkpoint::load_checkpoint_model::<BackboneEvent>(&run.checkpoint(6), &device).unwrap().0;
+    let (a, b) = (weights(&load(&whole)), weights(&load(&split)));
+    let differing: Vec<(usize, usize, f32)> = a.iter().zip(&b).enumerate().filter(|(_, (x, y))| x != y).map(|(i, (x, y))| (i, x.len(), x.iter().zip(y.iter()).map(|(p, q)| (p - q).abs()).fold(0.0, f32::max))).collect();
+    assert!(differing.is_empty(), "resumed weights differ: {} of {} tensors (index, len, max |diff|): {differing:?}", differing.len(), a.len());
+    assert_eq!(metrics_without_times(&whole.metrics()), metrics_without_times(&split.metrics()));
+    assert_eq!(std::fs::read_to_string(whole.val()).unwrap(), std::fs::read_to_string(split.val()).unwrap());
+    assert_eq!(std::fs::read_to_string(whole.metrics()).unwrap().lines().count(), 7);
+
+    // Evaluation of the run's best checkpoint on the test split.
+    let out = root.path().join("eval");
+    let request = EvalRequest {
+        checkpoint: whole.root.clone(),
+        data: None,
+        description: None,
+        split: Split::Test,
+        init_poses: None,
+        seed: 0,
+        iters: Some(3),
+        max_frames: 0,
+        figure_frames: 1,
+        out: out.clone(),
+        workers: 1,
+    };
+    let result = run_eval(&request, &device, &mut |_, _, _| {}).unwrap();
+    let test_frames = open_dataset(&config).unwrap().test.len();
+    assert!(test_frames > 0);
+    assert_eq!(result.frames.len(), test_frames);
+    assert_eq!(result.checkpoint, whole.best());
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    for key in ["frames", "failures", "init_median_trans_cm", "init_median_rot_deg", "median_trans_cm", "median_rot_deg", "mean_trans_cm", "mean_rot_deg", "epe_median"] {
+        assert!(summary.get(key).is_some(), "summary.json lacks {key}: {summary}");
+    }
+    assert_eq!(summary["frames"], test_frames);
+    let rows = std::fs::read_to_string(out.join("frames.csv")).unwrap().lines().count();
+    assert_eq!(rows, test_frames + 1);
+    assert!(result.table.contains(SEQ), "{}", result.table);
+}
