@@ -61,6 +61,8 @@ enum Command {
     Train(train::TrainArgs),
     /// Evaluate a checkpoint on a split: the paper's errors, EPE, runtime, figures.
     Eval(train::EvalArgs),
+    /// Train and evaluate the ablations with one budget: the paper's Table II on your data.
+    Ablation(train::AblationArgs),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -83,5 +85,6 @@ fn main() -> anyhow::Result<()> {
         Command::Simulate(args) => simulate::run(args),
         Command::Train(args) => train::run_train(args),
         Command::Eval(args) => train::run_eval_command(args),
+        Command::Ablation(args) => train::run_ablation_command(args),
     }
 }

@@ -329,3 +329,32 @@ pub fn run_bench_train(args: BenchTrainArgs) -> anyhow::Result<()> {
     );
     Ok(())
 }
+
+/// Flags of `lear ablation`.
+#[derive(clap::Args, Debug)]
+pub struct AblationArgs {
+    /// The ablation file (lear-train's `AblationConfig`: `archs`, `out`, `[base]`).
+    #[arg(long)]
+    config: PathBuf,
+    /// Backend and device.
+    #[arg(long, value_enum, default_value_t = default_backend())]
+    backend: Backend,
+}
+
+/// Runs `lear ablation`.
+pub fn run_ablation_command(args: AblationArgs) -> anyhow::Result<()> {
+    let config = lear_train::ablation::AblationConfig::read(&args.config)?;
+    let rows = lear_train::ablation::run_ablation(&config, &args.backend.device(), &mut |arch, event| {
+        match event {
+            Event::Started { first_step, steps, .. } => eprintln!("{arch}: training from step {first_step} of {steps}"),
+            Event::Validated { step, summary, best } => {
+                eprintln!("{arch}: validation at step {step}: median {:.2} cm / {:.2}°, EPE {:.2}{}", summary.median_trans_cm, summary.median_rot_deg, summary.epe_median, if best { " (best)" } else { "" })
+            }
+            _ => {}
+        }
+        ControlFlow::Continue(())
+    })?;
+    print!("{}", lear_train::ablation::table(&rows));
+    println!("wrote {}", config.out.join("ablation.md").display());
+    Ok(())
+}

@@ -35,6 +35,8 @@ pub enum TrainError {
         #[source]
         source: csv::Error,
     },
+    #[error(transparent)]
+    Figure(#[from] crate::figures::FigureError),
     #[error("frame {frame} of {sequence}: {what}")]
     Frame { sequence: String, frame: usize, what: String },
 }

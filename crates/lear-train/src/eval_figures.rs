@@ -1,13 +1,54 @@
-//! The figures of an evaluation: the trajectory of each sequence (the paper's Fig. 6), the
-//! per-iteration flow and edge maps of chosen frames (Fig. 5), and the run's training curves
-//! when the checkpoint belongs to a run folder.
+//! The figures of an evaluation: the trajectory of each sequence (the paper's Fig. 6: ground
+//! truth green, initial blue, refined red), the per-iteration flow and edge maps of chosen
+//! frames (Fig. 5, with the GT flow beside them at the same colour scale), and the run's
+//! training curves when the checkpoint belongs to a run folder.
 
 use std::path::{Path, PathBuf};
 
 use crate::error::Result;
-use crate::eval::{FrameIterations, FrameResult};
+use crate::eval::{FrameIterations, FrameResult, camera_centre};
+use crate::figures::{flow_to_rgb, iterations_png, read_training_curves, trajectory_png, training_curves_png};
+use crate::report::per_sequence;
 
 /// Writes the figures into `out`; returns the files.
-pub fn write_figures(_out: &Path, _checkpoint: &Path, _frames: &[FrameResult], _iterations: &[FrameIterations]) -> Result<Vec<PathBuf>> {
-    Ok(Vec::new())
+pub fn write_figures(out: &Path, checkpoint: &Path, frames: &[FrameResult], iterations: &[FrameIterations]) -> Result<Vec<PathBuf>> {
+    let mut files = Vec::new();
+    for (name, _) in per_sequence(frames) {
+        let of: Vec<&FrameResult> = frames.iter().filter(|f| f.sequence == name).collect();
+        let xyz = |v: nalgebra::Vector3<f64>| [v.x, v.y, v.z];
+        let gt: Vec<[f64; 3]> = of.iter().map(|f| xyz(camera_centre(&f.cam_from_cam0))).collect();
+        let initial: Vec<[f64; 3]> = of.iter().map(|f| xyz(camera_centre(&f.init_from_cam0))).collect();
+        let refined: Vec<[f64; 3]> = of.iter().filter_map(|f| f.refined_from_cam0.as_ref().map(|p| xyz(camera_centre(p)))).collect();
+        let path = out.join(format!("trajectory_{name}.png"));
+        trajectory_png(&path, &name, &gt, &initial, &refined)?;
+        files.push(path);
+    }
+    for it in iterations {
+        let [h, w] = it.size;
+        // One colour scale for the iterations and the GT: the GT's largest flow.
+        let max = (0..h * w).map(|i| it.gt_flow[i].hypot(it.gt_flow[h * w + i])).fold(0.0f32, f32::max);
+        let scale = (max > 0.0).then_some(max);
+        let path = out.join(format!("iterations_{}_{:05}.png", it.sequence, it.index));
+        // CFF-only and Direct Mask decode one edge map, which every iteration shares.
+        let edges = match it.edges.as_slice() {
+            [one] if it.flows.len() > 1 => vec![one.clone(); it.flows.len()],
+            other => other.to_vec(),
+        };
+        iterations_png(&path, &it.flows, &edges, h, w, scale)?;
+        files.push(path);
+        let gt_path = out.join(format!("gt_flow_{}_{:05}.png", it.sequence, it.index));
+        let gt = flow_to_rgb(&it.gt_flow, h, w, scale)?;
+        gt.save(&gt_path).map_err(|e| crate::error::TrainError::Invalid { path: gt_path.clone(), what: e.to_string() })?;
+        files.push(gt_path);
+    }
+    // A checkpoint inside a run folder (RUNDIR/best or RUNDIR/checkpoints/step-N): its curves.
+    let run_root = checkpoint.ancestors().skip(1).find(|p| p.join("metrics.csv").is_file());
+    if let Some(root) = run_root {
+        let val = root.join("val.csv");
+        let curves = read_training_curves(&root.join("metrics.csv"), val.is_file().then_some(val.as_path()))?;
+        let path = out.join("training_curves.png");
+        training_curves_png(&path, &curves)?;
+        files.push(path);
+    }
+    Ok(files)
 }

@@ -18,6 +18,7 @@
 //! - [`eval_run`]: `lear eval`'s job: checkpoint, split, evaluation, files.
 //! - [`eval_figures`]: an evaluation's figures.
 //! - [`figures`]: trajectory, flow and edge maps per iteration, training curves (PNG).
+//! - [`ablation`]: `lear ablation`, the Table II analogue.
 //! - [`bench_step`]: the training-step benchmark.
 //! - [`error`]: [`TrainError`].
 //!
@@ -30,6 +31,7 @@
 //! boundaries; [`train`](mod@train) explains the loop written instead.
 #![warn(missing_docs)]
 
+pub mod ablation;
 pub mod batch;
 pub mod bench_step;
 pub mod checkpoint;

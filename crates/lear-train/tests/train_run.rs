@@ -177,3 +177,40 @@ fn a_stopped_and_resumed_run_equals_an_uninterrupted_one_and_evaluates() {
     assert_eq!(rows, test_frames + 1);
     assert!(result.table.contains(SEQ), "{}", result.table);
 }
+
+/// `lear ablation`'s job on two architectures with a two-step budget: both train, evaluate and
+/// appear in the table; a rerun resumes the finished runs instead of training again.
+#[test]
+fn an_ablation_trains_and_tabulates_each_architecture() {
+    let root = tempfile::tempdir().unwrap();
+    let (data, description) = dataset(root.path());
+    let base = TrainConfig { steps: 2, checkpoint_every: 2, val_every: 2, val_frames: 1, ..tiny_config(&data, &description) };
+    let config = lear_train::ablation::AblationConfig {
+        archs: vec![Arch::Evloc, Arch::Cff],
+        out: root.path().join("ablation"),
+        split: Split::Test,
+        init_poses: None,
+        max_frames: 2,
+        base,
+    };
+    let mut trained = Vec::new();
+    let rows = lear_train::ablation::run_ablation(&config, &Device::flex(), &mut |arch, e| {
+        if let Event::Step(s) = e {
+            trained.push((arch, s.step));
+        }
+        ControlFlow::Continue(())
+    })
+    .unwrap();
+    assert_eq!(trained, vec![(Arch::Evloc, 1), (Arch::Evloc, 2), (Arch::Cff, 1), (Arch::Cff, 2)]);
+    assert_eq!(rows.iter().map(|r| (r.arch, r.summary.frames)).collect::<Vec<_>>(), vec![(Arch::Evloc, 2), (Arch::Cff, 2)]);
+    let table = std::fs::read_to_string(config.out.join("ablation.md")).unwrap();
+    assert!(table.contains("| evloc |") && table.contains("| cff |"), "{table}");
+    assert!(config.out.join("cff/eval/summary.json").is_file());
+    let mut again = 0;
+    lear_train::ablation::run_ablation(&config, &Device::flex(), &mut |_, e| {
+        again += usize::from(matches!(e, Event::Step(_)));
+        ControlFlow::Continue(())
+    })
+    .unwrap();
+    assert_eq!(again, 0, "finished runs are not trained again");
+}
