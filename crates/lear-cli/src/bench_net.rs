@@ -39,7 +39,8 @@ pub enum BenchBackend {
 }
 
 impl BenchBackend {
-    fn device(self) -> Device {
+    /// The plain device (training runs on its autodiff twin).
+    pub fn device(self) -> Device {
         match self {
             #[cfg(feature = "flex")]
             BenchBackend::Flex => Device::flex(),
@@ -82,7 +83,8 @@ pub struct NetBenchArgs {
     pub out: Option<PathBuf>,
 }
 
-fn default_backend() -> BenchBackend {
+/// The default backend of this build.
+pub fn default_backend() -> BenchBackend {
     #[cfg(feature = "flex")]
     return BenchBackend::Flex;
     #[cfg(all(not(feature = "flex"), feature = "tch"))]

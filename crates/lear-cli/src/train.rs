@@ -6,7 +6,6 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, bail};
-use burn::tensor::Device;
 use indicatif::{ProgressBar, ProgressStyle};
 use lear_data::Split;
 use lear_train::checkpoint::RunDir;
@@ -14,43 +13,8 @@ use lear_train::config::{Arch, NetSize};
 use lear_train::eval_run::{EvalRequest, run_eval};
 use lear_train::{Event, TrainConfig, train};
 
-/// The backend training and evaluation run on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Backend {
-    /// burn Flex on the CPU (pure Rust).
-    #[cfg(feature = "flex")]
-    Flex,
-    /// burn LibTorch on the CPU (a `--features tch` build, scripts/build-tch.sh).
-    #[cfg(feature = "tch")]
-    Tch,
-    /// burn LibTorch on CUDA device 0.
-    #[cfg(feature = "tch")]
-    TchCuda,
-}
-
-impl Backend {
-    /// The plain device (training runs on its autodiff twin).
-    pub fn device(self) -> Device {
-        match self {
-            #[cfg(feature = "flex")]
-            Backend::Flex => Device::flex(),
-            #[cfg(feature = "tch")]
-            #[allow(deprecated)] // burn-tch is deprecated in 0.22 but is our LibTorch path
-            Backend::Tch => Device::libtorch(),
-            #[cfg(feature = "tch")]
-            #[allow(deprecated)]
-            Backend::TchCuda => Device::libtorch_cuda(0),
-        }
-    }
-}
-
-/// The default backend of this build.
-pub fn default_backend() -> Backend {
-    #[cfg(feature = "flex")]
-    return Backend::Flex;
-    #[cfg(all(not(feature = "flex"), feature = "tch"))]
-    return Backend::Tch;
-}
+// Training and evaluation run on the benchmarks' backends (one enum for the whole CLI).
+use crate::bench_net::{BenchBackend as Backend, default_backend};
 
 /// Flags of `lear train`; each overrides the config key of the same name.
 #[derive(clap::Args, Debug)]
