@@ -12,8 +12,10 @@ mod bench;
 // Subcommand modules (one line each, alphabetical).
 mod bench_net;
 mod dataset;
+mod demo;
 mod depth;
 mod events;
+mod localize;
 mod net;
 mod pnp;
 mod prepare;
@@ -40,6 +42,8 @@ enum Command {
     /// What a prepared dataset holds: frames per split, value ranges, a preview PNG.
     #[command(subcommand)]
     Dataset(dataset::DatasetCommand),
+    /// The whole system on a held-out simulated sequence: localise its frames, print the errors.
+    Demo(demo::DemoArgs),
     /// Render a point map into a z-buffered depth image (PNG, optional float32 npy).
     Depth(depth::DepthArgs),
     /// Event-stream tools: STC/Trail filtering, event frames.
@@ -48,8 +52,12 @@ enum Command {
     /// Test-set initial poses: new init-pose CSVs the official way.
     #[command(subcommand, name = "init-poses")]
     InitPoses(dataset::InitPosesCommand),
+    /// Write a training checkpoint as a model folder (model.bpk, model.toml) for `lear localize`.
+    Export(localize::ExportArgs),
     /// Import an official PyTorch checkpoint (EVLoc or LEAR) into a lear model file.
     Import(net::ImportArgs),
+    /// Refined 6-DoF poses for every frame of a sequence against its LiDAR map (the main job).
+    Localize(localize::LocalizeArgs),
     /// Solve the PnP anchor problems and write the harness's results CSV (pnp.md §5).
     Pnp(pnp::PnpArgs),
     /// Turn recorded or simulated sequences into a prepared dataset (local maps, event frames).
@@ -76,10 +84,13 @@ fn main() -> anyhow::Result<()> {
         Command::Bench(cmd) => bench::run(cmd),
         // Subcommand dispatch (one arm per module).
         Command::Dataset(cmd) => dataset::run(cmd),
+        Command::Demo(args) => demo::run(args),
         Command::Depth(args) => depth::run(args),
         Command::Events(cmd) => events::run(cmd),
         Command::InitPoses(cmd) => dataset::run_init_poses(cmd),
+        Command::Export(args) => localize::run_export(args),
         Command::Import(args) => net::run_import(args),
+        Command::Localize(args) => localize::run(args),
         Command::Pnp(args) => pnp::run(args),
         Command::Prepare(cmd) => prepare::run(cmd),
         Command::Simulate(args) => simulate::run(args),

@@ -50,6 +50,10 @@ pub struct TrainArgs {
     /// Loader threads.
     #[arg(long)]
     workers: Option<usize>,
+    /// Stop this invocation at the first checkpoint at or after step N (the schedule stays
+    /// that of `steps`; `--resume` continues): a long run split into sittings.
+    #[arg(long)]
+    stop_at: Option<usize>,
     /// Backend and device.
     #[arg(long, value_enum, default_value_t = default_backend())]
     backend: Backend,
@@ -151,7 +155,13 @@ pub fn run_train(args: TrainArgs) -> anyhow::Result<()> {
                 )
             });
         }
-            Event::Checkpoint { step, path } => tracing::debug!(step, path = %path.display(), "checkpoint"),
+            Event::Checkpoint { step, path } => {
+                tracing::debug!(step, path = %path.display(), "checkpoint");
+                if args.stop_at.is_some_and(|n| step >= n) {
+                    progress.suspend(|| eprintln!("stopping at the checkpoint of step {step} (--stop-at); continue with --resume"));
+                    return ControlFlow::Break(());
+                }
+            }
         }
         ControlFlow::Continue(())
     })?;

@@ -107,6 +107,52 @@ impl M3edFrames {
         self.map.local_map(&self.sequence.poses.lidar_from_map[n], &self.sequence.cam_from_lidar(), self.range)
     }
 
+    /// The local map of GT pose `n` cropped around an *initial* pose instead of the GT one:
+    /// the crop box of §7.1 placed in the LiDAR frame of the camera `init_from_gt` (so the
+    /// points kept do not depend on the ground truth, as a localiser without it would crop),
+    /// the points returned in the camera frame at the GT pose like [`M3edFrames::local_map`]'s.
+    pub fn local_map_around(&self, n: usize, init_from_gt: &Isometry3<f64>) -> Vec<Point3<f32>> {
+        let cam_from_lidar = self.sequence.cam_from_lidar();
+        let lidar_init_from_map = cam_from_lidar.inverse() * init_from_gt * cam_from_lidar * self.sequence.poses.lidar_from_map[n];
+        // The points come out in the initial camera; the frame's contract is the GT camera.
+        let gt_from_init = init_from_gt.inverse();
+        self.map
+            .local_map(&lidar_init_from_map, &cam_from_lidar, self.range)
+            .into_iter()
+            .map(|p| (gt_from_init * p.cast::<f64>()).cast::<f32>())
+            .collect()
+    }
+
+    /// The time (µs) and raw event frame of GT pose `n`: the part of a frame that depends
+    /// only on the time, so a localiser can build it ahead of the pose it is seen from.
+    pub fn event_frame(&self, n: usize) -> Result<(i64, lear_events::Frame, EventFrameStats)> {
+        let t_us = self.sequence.frame_time_us(n)?;
+        let (frame, stats) = event_frame(&self.sequence.events, t_us, n, &self.events)?;
+        Ok((t_us, frame, stats))
+    }
+
+    /// The GT pose of frame `n`'s camera, `Cn_T_C0` (for the right camera, its pose from the
+    /// first left camera).
+    pub fn cam_from_cam0(&self, n: usize) -> Isometry3<f64> {
+        self.sequence.calib.left_from_cam.inverse() * self.sequence.poses.cam_from_cam0[n]
+    }
+
+    /// Frame `n` from its parts: `points` in the camera frame at the GT pose (from
+    /// [`M3edFrames::local_map`] or [`M3edFrames::local_map_around`]), the time and event
+    /// frame of [`M3edFrames::event_frame`].
+    pub fn assemble(&self, n: usize, t_us: i64, event_frame: lear_events::Frame, points: Vec<Point3<f32>>) -> Frame {
+        Frame {
+            sequence: self.sequence.files.sequence.clone(),
+            camera_side: self.sequence.camera,
+            index: n,
+            t_us,
+            camera: self.camera(),
+            points,
+            event_frame,
+            cam_from_cam0: self.cam_from_cam0(n),
+        }
+    }
+
     /// Frame `n`. Errors name the file and the frame (no events in the window, a pose past the
     /// event stream).
     pub fn frame(&self, n: usize) -> Result<(Frame, EventFrameStats)> {
@@ -145,20 +191,7 @@ impl FrameSource for M3edFrames {
     }
 
     fn frame(&self, n: usize) -> Result<(Frame, EventFrameStats)> {
-        let t_us = self.sequence.frame_time_us(n)?;
-        let (event_frame, stats) = event_frame(&self.sequence.events, t_us, n, &self.events)?;
-        let seq = &self.sequence;
-        let cam_from_left = seq.calib.left_from_cam.inverse();
-        let frame = Frame {
-            sequence: seq.files.sequence.clone(),
-            camera_side: seq.camera,
-            index: n,
-            t_us,
-            camera: self.camera(),
-            points: self.local_map(n),
-            event_frame,
-            cam_from_cam0: cam_from_left * seq.poses.cam_from_cam0[n],
-        };
-        Ok((frame, stats))
+        let (t_us, event_frame, stats) = self.event_frame(n)?;
+        Ok((self.assemble(n, t_us, event_frame, self.local_map(n)), stats))
     }
 }

@@ -294,3 +294,39 @@ fn bad_input_is_named() {
     let e = M3edSequence::open(M3edFiles::in_dir(&nan_dir).unwrap(), Camera::Left).err().expect("NaN map fails").to_string();
     assert!(e.contains("global.pcd") && e.contains("no finite point"), "{e}");
 }
+
+/// The map cropped around an initial pose: the identity gives the GT crop exactly; a shifted
+/// initial pose keeps the points whose initial-LiDAR coordinates fall in the box, and returns
+/// them in the GT camera.
+#[test]
+fn local_map_around_an_initial_pose_crops_in_the_initial_lidar_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let files = simulate_into(dir.path());
+    let frames = M3edFrames::new(M3edSequence::open(files, Camera::Left).unwrap(), MapRange::Indoor, EventFrameOptions::default());
+    let n = 3;
+    assert_eq!(frames.local_map_around(n, &nalgebra::Isometry3::identity()), frames.local_map(n));
+
+    // An initial pose 2 m off along the optical axis and turned: a different crop of the map.
+    let p = Perturbation { tx: 0.0, ty: 0.0, tz: -2.0, rx: 0.0, ry: 0.0, rz: 0.1 };
+    let init_from_gt = p.init_from_gt();
+    let around = frames.local_map_around(n, &init_from_gt);
+    let seq = &frames.sequence;
+    let lidar_from_cam = seq.cam_from_lidar().inverse();
+    let (x0, x1, y1) = MapRange::Indoor.bounds();
+    let inside = |p_init: nalgebra::Point3<f64>| {
+        let l = lidar_from_cam * p_init;
+        l.x > x0 && l.x < x1 && l.y > -y1 && l.y < y1
+    };
+    let expected: Vec<_> = frames
+        .map()
+        .iter()
+        .map(|x| seq.cam_from_lidar() * seq.poses.lidar_from_map[n] * x.cast::<f64>())
+        .filter(|p_gt| inside(init_from_gt * p_gt))
+        .collect();
+    assert!(!expected.is_empty());
+    assert_eq!(around.len(), expected.len());
+    for (a, e) in around.iter().zip(&expected) {
+        assert!((a.cast::<f64>() - e).norm() < 1e-3, "{a} vs {e}");
+    }
+    assert_ne!(around.len(), frames.local_map(n).len());
+}

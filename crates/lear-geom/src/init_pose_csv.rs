@@ -57,6 +57,8 @@ pub enum InitPoseCsvError {
         field: &'static str,
         value: String,
     },
+    #[error("{path}:{line}: field `id`: {id} already has a row")]
+    DuplicateId { path: PathBuf, line: u64, id: usize },
     #[error(
         "{path}:{line}: field `id` is {found}, expected {expected} (rows must be in sample order)"
     )]
@@ -71,6 +73,18 @@ pub enum InitPoseCsvError {
 /// Reads an init-pose CSV. Errors name the file, the line and the field. Ids must be 0, 1, 2, …
 /// in order, as the official loader indexes rows by sample position.
 pub fn read_init_pose_csv(path: &Path) -> Result<Vec<InitPoseRow>, InitPoseCsvError> {
+    read_rows(path, true)
+}
+
+/// Reads an init-pose CSV whose `id` names a GT pose (`lear localize`): any ids, each at most
+/// once, in any order; the rows come back in file order. Errors name the file, the line and
+/// the field.
+pub fn read_init_pose_csv_by_id(path: &Path) -> Result<Vec<InitPoseRow>, InitPoseCsvError> {
+    read_rows(path, false)
+}
+
+fn read_rows(path: &Path, sample_order: bool) -> Result<Vec<InitPoseRow>, InitPoseCsvError> {
+    let mut seen = std::collections::HashSet::new();
     let file = std::fs::File::open(path).map_err(|source| InitPoseCsvError::Io {
         path: path.into(),
         source,
@@ -122,7 +136,10 @@ pub fn read_init_pose_csv(path: &Path) -> Result<Vec<InitPoseRow>, InitPoseCsvEr
                 .filter(|v| v.is_finite())
                 .ok_or_else(|| parse_err(HEADER[k + 1], text))?;
         }
-        if id != rows.len() {
+        if !sample_order && !seen.insert(id) {
+            return Err(InitPoseCsvError::DuplicateId { path: path.into(), line, id });
+        }
+        if sample_order && id != rows.len() {
             return Err(InitPoseCsvError::IdOrder {
                 path: path.into(),
                 line,
@@ -260,6 +277,20 @@ pub(crate) mod tests {
         let path = dir.path().join("test_RT_seq_x_5.00_0.50.csv");
         write_init_pose_csv(&path, &rows).expect("write");
         assert_eq!(read_init_pose_csv(&path).expect("read"), rows);
+    }
+
+    /// By GT id: sparse ids in any order are kept in file order; a repeated id is refused.
+    #[test]
+    fn rows_by_gt_id_may_skip_but_not_repeat() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = dir.path().join("by_id.csv");
+        std::fs::write(&path, "id,tx,ty,tz,rx,ry,rz\n7,0.1,0,0,0,0,0\n3,0.2,0,0,0,0,0\n").expect("write");
+        let rows = read_init_pose_csv_by_id(&path).expect("read");
+        assert_eq!(rows.iter().map(|r| r.id).collect::<Vec<_>>(), vec![7, 3]);
+        assert!(read_init_pose_csv(&path).is_err());
+        std::fs::write(&path, "id,tx,ty,tz,rx,ry,rz\n7,0.1,0,0,0,0,0\n7,0.2,0,0,0,0,0\n").expect("write");
+        let msg = read_init_pose_csv_by_id(&path).expect_err("repeated").to_string();
+        assert!(msg.contains("by_id.csv:3") && msg.contains("7 already"), "{msg}");
     }
 
     #[test]

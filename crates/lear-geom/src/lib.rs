@@ -18,13 +18,13 @@ pub mod rotation;
 pub mod se3;
 
 pub use camera::{MIN_UV, PinholeCamera, Pixel, Projection};
-pub use init_pose_csv::{InitPoseCsvError, InitPoseRow, read_init_pose_csv, write_init_pose_csv};
+pub use init_pose_csv::{InitPoseCsvError, InitPoseRow, read_init_pose_csv, read_init_pose_csv_by_id, write_init_pose_csv};
 pub use perturbation::{LEGACY_PI, MAX_TZ, Perturbation, PerturbationRange};
 pub use pose_error::{
     CorrectionError, LegacyPoseError, PoseErrors, correction_error, legacy_err_pose,
     legacy_prediction, pose_errors,
 };
-pub use rotation::{Quat, euler_xyz_to_matrix, unit_quaternion_from_matrix};
+pub use rotation::{Quat, euler_xyz_to_matrix, matrix_to_euler_xyz, unit_quaternion_from_matrix};
 pub use se3::{
     compose, decompose, invert, isometry_from_matrix_translation, isometry_from_matrix4,
     isometry_from_quat_translation, matrix4_from_isometry,

@@ -8,7 +8,7 @@
 use nalgebra::{Isometry3, Vector3};
 use rand::{Rng, RngExt};
 
-use crate::rotation::{Quat, euler_xyz_to_matrix};
+use crate::rotation::{Quat, euler_xyz_to_matrix, matrix_to_euler_xyz};
 use crate::se3::{decompose, isometry_from_matrix_translation};
 
 /// π as the official sampler writes it (`3.141592 / 180.0`), lear-reference.md §5.1.
@@ -94,6 +94,16 @@ impl Perturbation {
             ry,
             rz,
         }
+    }
+
+    /// The perturbation whose H_s is `gt_from_init`: any initial pose written as the six
+    /// numbers of a CSV row (what `lear localize --track` does with a predicted pose).
+    /// Inverse of [`Perturbation::gt_from_init`] up to rounding.
+    pub fn from_gt_from_init(gt_from_init: &Isometry3<f64>) -> Self {
+        let m = gt_from_init.rotation.to_rotation_matrix().into_inner();
+        let (rx, ry, rz) = matrix_to_euler_xyz(&m);
+        let t = gt_from_init.translation.vector;
+        Perturbation { tx: t.x, ty: t.y, tz: t.z, rx, ry, rz }
     }
 
     /// R_s = mathutils Euler((rx, ry, rz), 'XYZ') = Rz·Ry·Rx.
@@ -191,6 +201,24 @@ mod tests {
         let second = uniform(&mut rng, -5.0, 5.0) * (LEGACY_PI / 180.0);
         let third = uniform(&mut rng, -5.0, 5.0) * (LEGACY_PI / 180.0);
         assert_eq!((p.rz, p.ry, p.rx), (first, second, third));
+    }
+
+    #[test]
+    fn from_gt_from_init_inverts_gt_from_init() {
+        let mut rng = Pcg64::seed_from_u64(5);
+        let wide = PerturbationRange { max_r_deg: 80.0, max_t: 3.0 };
+        for _ in 0..500 {
+            let p = Perturbation::sample(&wide, &mut rng);
+            let q = Perturbation::from_gt_from_init(&p.gt_from_init());
+            for (a, b) in [(p.tx, q.tx), (p.ty, q.ty), (p.tz, q.tz), (p.rx, q.rx), (p.ry, q.ry), (p.rz, q.rz)] {
+                assert!((a - b).abs() < 1e-9, "{p:?} came back as {q:?}");
+            }
+        }
+        // Gimbal lock: the angles differ, the pose does not.
+        let locked = Perturbation { tx: 0.1, ty: 0.2, tz: 0.3, rx: 0.4, ry: std::f64::consts::FRAC_PI_2, rz: -0.2 };
+        let back = Perturbation::from_gt_from_init(&locked.gt_from_init());
+        let x = Point3::new(1.0, -2.0, 3.0);
+        assert!((back.gt_from_init() * x - locked.gt_from_init() * x).norm() < 1e-9);
     }
 
     #[test]

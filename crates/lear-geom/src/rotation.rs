@@ -15,6 +15,18 @@ pub fn euler_xyz_to_matrix(rx: f64, ry: f64, rz: f64) -> Matrix3<f64> {
     rot_z * rot_y * rot_x
 }
 
+/// The angles (rx, ry, rz) of [`euler_xyz_to_matrix`] for a rotation matrix `m`, radians, with
+/// ry in [−π/2, π/2]. At ry = ±π/2 (gimbal lock) rx is set to 0 and rz carries the rotation.
+pub fn matrix_to_euler_xyz(m: &Matrix3<f64>) -> (f64, f64, f64) {
+    let ry = (-m[(2, 0)]).clamp(-1.0, 1.0).asin();
+    let cy = ry.cos();
+    if cy > 1e-9 {
+        (m[(2, 1)].atan2(m[(2, 2)]), ry, m[(1, 0)].atan2(m[(0, 0)]))
+    } else {
+        (0.0, ry, (-m[(0, 1)]).atan2(m[(1, 1)]))
+    }
+}
+
 /// A quaternion stored as (w, x, y, z), Hamilton convention (lear-reference.md §0): the order of
 /// the official code's `quaternion_from_matrix`, `quatmultiply` and the `rot_error` tensors.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -91,7 +91,7 @@ pub use gru_input::PreparedGru;
 pub use import::{EVLOC_KEYS, ImportReport, KeyMapping, evloc_official_key, import_pytorch};
 pub use lear::{
     BackboneEdgeFF, EdgeUpdateBlock, LearConfig, LearEncoded, LearIterOutput, LearOutput,
-    LearRecurrence, LearState, import_lear, load_lear, save_lear,
+    LEAR_ARCH, LearRecurrence, LearState, import_lear, load_lear, save_lear,
 };
 pub use sampling::{bilinear_sampler, coords_grid};
 pub use update::{

@@ -7,7 +7,7 @@
 
 use std::time::Instant;
 
-use burn::tensor::Device;
+use burn::tensor::{Device, Tensor};
 use lear_data::Sample;
 use lear_geom::{PoseErrors, pose_errors};
 use lear_pnp::{FlowPoseInput, FlowPoseOutcome, PnpOptions, flow_to_pose};
@@ -17,7 +17,8 @@ use serde::Serialize;
 use crate::batch::make_batch;
 use crate::config::Arch;
 use crate::error::{Result, TrainError};
-use crate::model::FlowNet;
+use crate::model::{FlowNet, Inference};
+use lear_net::NetError;
 
 /// How frames are evaluated.
 #[derive(Clone, Debug)]
@@ -97,7 +98,7 @@ pub struct FrameIterations {
     pub flows: Vec<Vec<f32>>,
     /// Each edge map, H×W (probability).
     pub edges: Vec<Vec<f32>>,
-    /// The GT flow, 2×H×W.
+    /// The GT flow, 2×H×W (empty for a sample without GT).
     pub gt_flow: Vec<f32>,
     /// The depth input, H×W.
     pub depth: Vec<f32>,
@@ -124,7 +125,8 @@ pub fn evaluate<M: FlowNet>(
         for sample in batch? {
             let position = results.len();
             let keep = options.keep_iterations_of.contains(&position);
-            let (result, iterations) = evaluate_frame(model, arch, &sample, options, keep, device)?;
+            let infer = |d, e, iters, keep_all| model.infer(d, e, iters, keep_all);
+            let (result, iterations) = evaluate_sample(&infer, arch, &sample, options, keep, device)?;
             on_frame(&result);
             results.push(result);
             if let Some(mut it) = iterations {
@@ -136,8 +138,16 @@ pub fn evaluate<M: FlowNet>(
     Ok((results, kept))
 }
 
-fn evaluate_frame<M: FlowNet>(
-    model: &M,
+/// A network's inference pass, as [`FlowNet::infer`]: depth, events, iterations, keep every
+/// iteration. `lear localize` passes its own model type through it.
+pub type InferFn<'a> = dyn Fn(Tensor<4>, Tensor<4>, usize, bool) -> std::result::Result<Inference, NetError> + 'a;
+
+/// Refines one sample and measures everything [`FrameResult`] holds; `keep` keeps its
+/// per-iteration outputs. The pose errors come from the sample's perturbation (the true
+/// correction). A sample without GT flow gets a NaN EPE and still goes through Flow2Pose; one
+/// with GT flow but no non-zero GT pixel is flagged, as the official test skips it.
+pub fn evaluate_sample(
+    infer: &InferFn<'_>,
     arch: Arch,
     sample: &Sample,
     options: &EvalOptions,
@@ -145,17 +155,18 @@ fn evaluate_frame<M: FlowNet>(
     device: &Device,
 ) -> Result<(FrameResult, Option<FrameIterations>)> {
     let bad = |what: String| TrainError::Frame { sequence: sample.sequence.clone(), frame: sample.index, what };
-    let gt = sample.gt.as_ref().ok_or_else(|| bad("evaluation needs the GT flow; the sample has none".into()))?;
     let batch = make_batch(std::slice::from_ref(sample), arch, f32::INFINITY, device)?;
     let [h, w] = batch.size;
-    let inference = model.infer(batch.depth.clone(), batch.event.clone(), options.iters, keep)?;
+    let inference = infer(batch.depth.clone(), batch.event.clone(), options.iters, keep)?;
     let read = |t: burn::tensor::Tensor<4>| t.into_data().try_into_vec_as::<f32>().map_err(|e| bad(format!("reading the flow: {e:?}")));
     let flow = read(inference.flow.clone())?;
 
     // EPE and F1 over the pixels with a non-zero (integer) GT flow (§9).
     let hw = h * w;
     let (mut sum, mut gt_pixels, mut outliers) = (0.0f64, 0usize, 0usize);
-    for (i, g) in gt.flow.data.iter().enumerate() {
+    let no_flow = Vec::new();
+    let gt_flow_data = sample.gt.as_ref().map_or(&no_flow, |gt| &gt.flow.data);
+    for (i, g) in gt_flow_data.iter().enumerate() {
         if g[0] != 0.0 || g[1] != 0.0 {
             let (du, dv) = (f64::from(flow[i] - g[0]), f64::from(flow[hw + i] - g[1]));
             let epe = (du * du + dv * dv).sqrt();
@@ -175,7 +186,7 @@ fn evaluate_frame<M: FlowNet>(
     let t_pnp = Instant::now();
     let (mut matches, mut inliers, mut failure, mut refined, mut refined_from_cam0) = (0, 0, None, None, None);
     let mut pose_score = frame_score(&Isometry3::identity(), &true_gt_from_init);
-    if gt_pixels == 0 {
+    if sample.gt.is_some() && gt_pixels == 0 {
         failure = Some("no GT flow pixel (NaN EPE)".to_string());
     } else {
         let input = FlowPoseInput {
@@ -211,8 +222,8 @@ fn evaluate_frame<M: FlowNet>(
     let iterations = if keep {
         let flows = inference.flows.into_iter().map(read).collect::<Result<Vec<_>>>()?;
         let edges = inference.edges.into_iter().map(read).collect::<Result<Vec<_>>>()?;
-        let mut gt_flow: Vec<f32> = gt.flow.data.iter().map(|g| g[0]).collect();
-        gt_flow.extend(gt.flow.data.iter().map(|g| g[1]));
+        let mut gt_flow: Vec<f32> = gt_flow_data.iter().map(|g| g[0]).collect();
+        gt_flow.extend(gt_flow_data.iter().map(|g| g[1]));
         Some(FrameIterations { position: 0, sequence: sample.sequence.clone(), index: sample.index, size: [h, w], flows, edges, gt_flow, depth: batch.depth_values.clone() })
     } else {
         None

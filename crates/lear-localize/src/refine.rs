@@ -1,0 +1,107 @@
+//! One frame, refined: the initial pose's local map and depth input, the event frame, the
+//! network's flow and Flow2Pose's pose (lear-reference.md §4–§8), built on the fly from a raw
+//! sequence through `lear-data`'s sample builder, the one that training and `lear eval` use.
+//!
+//! The local map is cropped around the *initial* pose (`M3edFrames::local_map_around`), so
+//! nothing a frame's input holds depends on the ground truth; the GT pose only scores the result.
+
+use std::time::Instant;
+
+use burn::tensor::Device;
+use lear_data::{M3edFrames, Targets, build_sample};
+use lear_depth::CropWindow;
+use lear_geom::Perturbation;
+use lear_pnp::PnpOptions;
+use lear_train::{EvalOptions, FrameIterations, FrameResult, evaluate_sample};
+use nalgebra::Isometry3;
+
+use crate::error::{LocalizeError, Result};
+use crate::model::Model;
+
+/// How frames are refined.
+#[derive(Clone, Debug)]
+pub struct RefineOptions {
+    /// Flow iterations [default: the model card's].
+    pub iters: Option<usize>,
+    /// Network input size (width, height) [default: the model card's crop].
+    pub size: Option<(usize, usize)>,
+    /// Flow2Pose's PnP settings.
+    pub pnp: PnpOptions,
+    /// Also build the GT flow, for the EPE (costs a second projection per frame).
+    pub gt_flow: bool,
+}
+
+impl Default for RefineOptions {
+    fn default() -> Self {
+        RefineOptions { iters: None, size: None, pnp: PnpOptions::lear_exact(), gt_flow: false }
+    }
+}
+
+/// One refined frame.
+#[derive(Clone, Debug)]
+pub struct Refined {
+    /// Everything measured (pose, errors against the GT, matches, inliers, stage times).
+    pub result: FrameResult,
+    /// The GT pose's time (`/ts`), µs.
+    pub ts_us: i64,
+    /// Building the input (local map, sample; the event frame is built ahead), ms.
+    pub build_ms: f64,
+    /// Per-iteration flows and edge maps, when asked for.
+    pub iterations: Option<FrameIterations>,
+}
+
+/// Refines frames of one sequence with one model.
+pub struct FrameRefiner<'a> {
+    model: &'a Model,
+    frames: &'a M3edFrames,
+    device: Device,
+    eval: EvalOptions,
+    size: (usize, usize),
+    gt_flow: bool,
+}
+
+impl<'a> FrameRefiner<'a> {
+    /// A refiner of `frames` with `model` on `device`. Errors when the network input does not
+    /// fit the sequence's event frames.
+    pub fn new(model: &'a Model, frames: &'a M3edFrames, options: &RefineOptions, device: &Device) -> Result<Self> {
+        let size = options.size.unwrap_or((model.card.crop_width, model.card.crop_height));
+        let camera = frames.camera();
+        if size.0 % 8 != 0 || size.1 % 8 != 0 || size.0 > camera.width || size.1 > camera.height {
+            return Err(LocalizeError::Argument {
+                what: format!(
+                    "network input {}×{} must be multiples of 8 that fit the {}×{} event frames of {}",
+                    size.0, size.1, camera.width, camera.height, frames.sequence.files.sequence
+                ),
+            });
+        }
+        let mut eval = EvalOptions::new(options.iters.unwrap_or(model.card.iters), f64::from(model.card.max_depth_m));
+        eval.pnp = options.pnp;
+        Ok(FrameRefiner { model, frames, device: device.clone(), eval, size, gt_flow: options.gt_flow })
+    }
+
+    /// The network input size (width, height).
+    pub fn size(&self) -> (usize, usize) {
+        self.size
+    }
+
+    /// Refines GT pose `n` seen from `init_from_cam0` (the initial camera pose, from the first
+    /// GT camera C0), given the frame's time and raw event frame (`M3edFrames::event_frame`).
+    /// `keep` keeps the per-iteration outputs.
+    pub fn refine(&self, n: usize, init_from_cam0: &Isometry3<f64>, t_us: i64, event_frame: lear_events::Frame, keep: bool) -> Result<Refined> {
+        let started = Instant::now();
+        let gt_from_cam0 = self.frames.cam_from_cam0(n);
+        let init_from_gt = init_from_cam0 * gt_from_cam0.inverse();
+        let points = self.frames.local_map_around(n, &init_from_gt);
+        let frame = self.frames.assemble(n, t_us, event_frame, points);
+        let perturbation = Perturbation::from_gt_from_init(&init_from_gt.inverse());
+        let camera = frame.camera;
+        let crop = CropWindow::centre_test(camera.width, camera.height, self.size.0, self.size.1)
+            .map_err(|e| LocalizeError::Frame { sequence: frame.sequence.clone(), frame: n, what: e.to_string() })?;
+        let targets = if self.gt_flow { Targets::Training } else { Targets::None };
+        let sample = build_sample(&frame, &perturbation, crop, &self.model.card.sample_options(), targets)?;
+        let build_ms = started.elapsed().as_secs_f64() * 1e3;
+        let infer = |d, e, iters, keep_all| self.model.infer(d, e, iters, keep_all);
+        let (result, iterations) = evaluate_sample(&infer, self.model.arch, &sample, &self.eval, keep, &self.device)?;
+        Ok(Refined { result, ts_us: self.frames.sequence.poses.ts_us[n], build_ms, iterations })
+    }
+}
