@@ -287,6 +287,17 @@ mod tests {
         assert!(err.contains("model.toml") && err.contains("crop_widht"), "{err}");
     }
 
+    /// The shipped model (models/default) is found without a path and loads with its card.
+    #[test]
+    fn the_default_model_loads_without_a_path() {
+        let dir = default_model_dir().expect("models/default is part of the repository");
+        let card = ModelCard::read(&dir.join(CARD_FILE)).unwrap();
+        let model = Model::load(&ModelSource::Default, &Device::flex()).unwrap();
+        assert_eq!(model.card, card);
+        assert_eq!(model.arch, Arch::Lear);
+        assert!(!card.trained_on.is_empty(), "the card says how the model was made");
+    }
+
     #[test]
     fn missing_and_truncated_models_are_clear_errors() {
         let device = Device::flex();

@@ -30,7 +30,8 @@ pub fn output_errors(frame: &LocalizedFrame) -> Option<PoseErrors> {
 /// Mean time per frame of each stage, ms.
 #[derive(Clone, Debug, Serialize)]
 pub struct StageTimes {
-    /// Event frame (built ahead, on another thread; not on the critical path).
+    /// The frame's input from its initial pose: local map, depth input (and the GT flow when
+    /// asked for). The event frame is built ahead on another thread and is not counted.
     pub input_ms: f64,
     /// Feature and context encoding.
     pub encode_ms: f64,

@@ -1,0 +1,64 @@
+#!/usr/bin/env bash
+# Reproduces the shipped default model (models/default) and its evaluation (docs/localize.md):
+# simulates the training and held-out sequences, prepares them, trains LEAR (and, with
+# `evloc`, EVLoc at the same budget), evaluates on the held-out test split and exports the
+# best LEAR checkpoint as a model folder.
+#
+# Every stage is resumable: sequences and prepared frames already written are kept, and
+# training continues from its latest checkpoint (`lear train --resume`), so a killed run is
+# simply started again. The run folders live outside the repository.
+#
+# Usage: scripts/train-default.sh [stage ...]      stages: data lear evloc eval export (default: all)
+#   RUNS=DIR          where everything is written [default: $HOME/lear-default-runs]
+#   LEAR=BIN          the lear binary [default: target/release/lear]
+#   BACKEND=flex|tch  the training backend (tch: a `scripts/build-tch.sh build --release` binary)
+#   STEPS=N           stop this invocation at step N (the schedule stays that of the config)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+runs="${RUNS:-$HOME/lear-default-runs}"
+lear="${LEAR:-target/release/lear}"
+backend="${BACKEND:-flex}"
+configs=configs/default-model
+stages=("$@")
+[ ${#stages[@]} -gt 0 ] || stages=(data lear evloc eval export)
+has() { local s; for s in "${stages[@]}"; do [ "$s" = "$1" ] && return 0; done; return 1; }
+
+# Training seeds (< 900) and held-out seeds (901+; forest is never trained on). Each 8 s at
+# 640×360: about 77 GT poses.
+train_sequences="indoor:1 indoor:2 indoor:3 indoor:4 indoor:5 indoor:6 indoor:7 indoor:8 corridor:1 corridor:2 corridor:3 corridor:4"
+test_sequences="indoor:901 indoor:902 corridor:901 forest:901"
+
+if has data; then
+    for entry in $train_sequences $test_sequences; do
+        preset="${entry%%:*}"; seed="${entry##*:}"; name="sim_${preset}_${seed}"
+        if [ ! -f "$runs/sim/$name/${name}_pose_gt.h5" ]; then
+            "$lear" simulate --preset "$preset" --seed "$seed" --seconds 8 --width 640 --height 360 --out "$runs/sim/$name"
+        fi
+    done
+    "$lear" prepare m3ed "$runs/sim" --out "$runs/prepared" --range indoor
+    "$lear" dataset info "$runs/prepared" --description "$configs/dataset.toml"
+fi
+
+train() {
+    local arch="$1" out="$runs/$1"
+    local resume=()
+    [ -f "$out/config.toml" ] && resume=(--resume)
+    local steps=()
+    [ -n "${STEPS:-}" ] && steps=(--stop-at "$STEPS")
+    "$lear" train --config "$configs/$arch.toml" --data "$runs/prepared" --description "$configs/dataset.toml" \
+        --out "$out" --backend "$backend" "${resume[@]}" "${steps[@]}"
+}
+has lear && train lear
+has evloc && train evloc
+
+if has eval; then
+    for arch in lear evloc; do
+        [ -d "$runs/$arch" ] || continue
+        "$lear" eval --checkpoint "$runs/$arch" --split test --seed 7 --out "$runs/$arch/eval-test"
+    done
+fi
+
+if has export; then
+    "$lear" export --checkpoint "$runs/lear" --out models/default \
+        --trained-on "scripts/train-default.sh: $configs/lear.toml on $configs/dataset.toml (simulated, 640x360)"
+fi
