@@ -22,6 +22,16 @@ const SEQ: &str = "sim_indoor_3";
 
 /// A prepared dataset of one simulated indoor sequence (1.6 s, 192×144 events → 96×72 frames)
 /// and its description: temporal split, a fifth of the training frames validate.
+/// The tests of this file run one at a time: a network's initial weights come from the device's
+/// random generator, which is shared by the whole process, so a test building a network between
+/// another's `seed` and `build` would change that test's weights (the resume test failed so,
+/// once in several runs, beside the other two).
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
 fn dataset(root: &Path) -> (PathBuf, PathBuf) {
     let src = root.join("raw");
     let data = root.join("prepared");
@@ -79,6 +89,7 @@ fn metrics_without_times(path: &Path) -> Vec<String> {
 
 #[test]
 fn a_tiny_evloc_overfits_two_samples() {
+    let _serial = serial();
     let root = tempfile::tempdir().unwrap();
     let (data, description) = dataset(root.path());
     let steps = 60;
@@ -112,6 +123,7 @@ fn a_tiny_evloc_overfits_two_samples() {
 
 #[test]
 fn a_stopped_and_resumed_run_equals_an_uninterrupted_one_and_evaluates() {
+    let _serial = serial();
     let root = tempfile::tempdir().unwrap();
     let (data, description) = dataset(root.path());
     let config = TrainConfig { steps: 6, checkpoint_every: 2, val_every: 3, val_frames: 2, keep_checkpoints: 5, ..tiny_config(&data, &description) };
@@ -182,6 +194,7 @@ fn a_stopped_and_resumed_run_equals_an_uninterrupted_one_and_evaluates() {
 /// appear in the table; a rerun resumes the finished runs instead of training again.
 #[test]
 fn an_ablation_trains_and_tabulates_each_architecture() {
+    let _serial = serial();
     let root = tempfile::tempdir().unwrap();
     let (data, description) = dataset(root.path());
     let base = TrainConfig { steps: 2, checkpoint_every: 2, val_every: 2, val_frames: 1, ..tiny_config(&data, &description) };
