@@ -46,7 +46,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
     let device = args.backend.device();
     let model = Model::load(&args.model, &device).context("loading the model")?;
-    let (width, height) = crate::localize::parse_size(&args.sensor).context("--sensor")?;
+    let (width, height) = crate::train::parse_size(&args.sensor).context("--sensor")?;
 
     let sim_dir = args.out.join("sim");
     let name = format!("demo_indoor_{}", args.seed);

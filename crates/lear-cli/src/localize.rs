@@ -12,6 +12,7 @@ use lear_localize::report::{LocalizeSummary, summarise, write_outputs};
 use lear_localize::{InitPoses, LocalizeOutput, LocalizeRequest, LockOptions, Model, ModelSource, RefineOptions, localize, open_sequence};
 
 use crate::bench_net::{BenchBackend as Backend, default_backend};
+use crate::train::parse_size;
 
 /// Flags of `lear localize`.
 #[derive(clap::Args, Debug)]
@@ -83,10 +84,6 @@ fn parse_init_pose(text: &str) -> anyhow::Result<(usize, Perturbation)> {
     }
     let [tx, ty, tz, rx, ry, rz] = v;
     Ok((frame, Perturbation { tx, ty, tz, rx, ry, rz }))
-}
-
-pub(crate) fn parse_size(text: &str) -> anyhow::Result<(usize, usize)> {
-    text.split_once('x').and_then(|(w, h)| Some((w.parse().ok()?, h.parse().ok()?))).with_context(|| format!("--size {text:?}: expected WIDTHxHEIGHT, e.g. 512x288"))
 }
 
 /// The init-pose source of the flags, and what to name in errors about it.

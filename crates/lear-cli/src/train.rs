@@ -68,7 +68,7 @@ fn parse_net(s: &str) -> Result<NetSize, String> {
     }
 }
 
-fn parse_size(text: &str) -> anyhow::Result<(usize, usize)> {
+pub(crate) fn parse_size(text: &str) -> anyhow::Result<(usize, usize)> {
     text.split_once('x').and_then(|(w, h)| Some((w.parse().ok()?, h.parse().ok()?))).with_context(|| format!("--size {text:?}: expected WIDTHxHEIGHT, e.g. 512x288"))
 }
 
