@@ -8,6 +8,9 @@
 # training continues from its latest checkpoint (`lear train --resume`), so a killed run is
 # simply started again. The run folders live outside the repository.
 #
+# Each network trains in two stages: `ARCH-warmup` on small perturbations, then `ARCH` from the
+# warm-up's best weights on a perturbation range growing to the test range (the configs say why).
+#
 # Usage: scripts/train-default.sh [stage ...]      stages: data lear evloc eval export (default: all)
 #   RUNS=DIR          where everything is written [default: $HOME/lear-default-runs]
 #   LEAR=BIN          the lear binary [default: target/release/lear]
@@ -39,17 +42,23 @@ if has data; then
     "$lear" dataset info "$runs/prepared" --description "$configs/dataset.toml"
 fi
 
+# train CONFIG [FLAGS]: one run in $runs/CONFIG, resumed if it has started.
 train() {
-    local arch="$1" out="$runs/$1"
+    local name="$1" out="$runs/$1"
+    shift
     local resume=()
     [ -f "$out/config.toml" ] && resume=(--resume)
     local steps=()
     [ -n "${STEPS:-}" ] && steps=(--stop-at "$STEPS")
-    "$lear" train --config "$configs/$arch.toml" --data "$runs/prepared" --description "$configs/dataset.toml" \
-        --out "$out" --backend "$backend" "${resume[@]}" "${steps[@]}"
+    "$lear" train --config "$configs/$name.toml" --data "$runs/prepared" --description "$configs/dataset.toml" \
+        --out "$out" --backend "$backend" "${resume[@]}" "${steps[@]}" "$@"
 }
-has lear && train lear
-has evloc && train evloc
+for arch in lear evloc; do
+    if has "$arch"; then
+        train "$arch-warmup"
+        train "$arch" --init-weights "$runs/$arch-warmup"
+    fi
+done
 
 if has eval; then
     for arch in lear evloc; do

@@ -233,7 +233,7 @@ pub fn run_bench_loader(a: BenchLoaderArgs) -> anyhow::Result<()> {
         prefetch: 2,
         sample: SampleOptions { crop_width: w, crop_height: h, ..SampleOptions::default() },
         targets: Targets::Training,
-        draw: Draw::Train { perturbation: PerturbationRange::default(), augment: Default::default() },
+        draw: Draw::Train { perturbation: PerturbationRange::default(), ramp: None, augment: Default::default() },
     };
     let start = std::time::Instant::now();
     let mut times = Vec::new();

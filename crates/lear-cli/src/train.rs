@@ -50,6 +50,10 @@ pub struct TrainArgs {
     /// Loader threads.
     #[arg(long)]
     workers: Option<usize>,
+    /// Start from these weights (a checkpoint or run folder of the same network, a model
+    /// folder of `lear export`, a model file of `lear import`); a fresh optimiser and schedule.
+    #[arg(long)]
+    init_weights: Option<PathBuf>,
     /// Stop this invocation at the first checkpoint at or after step N (the schedule stays
     /// that of `steps`; `--resume` continues): a long run split into sittings.
     #[arg(long)]
@@ -113,6 +117,9 @@ pub fn run_train(args: TrainArgs) -> anyhow::Result<()> {
     }
     if let Some(v) = args.out {
         config.out = Some(v);
+    }
+    if let Some(v) = args.init_weights {
+        config.init_weights = Some(v);
     }
     let Some(out) = config.out.clone() else { bail!("no run folder: give --out DIR (or `out = ...` in the config)") };
     let source = config_path.unwrap_or_else(|| PathBuf::from("the flags"));

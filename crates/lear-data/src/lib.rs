@@ -45,7 +45,7 @@ pub use description::{DatasetDescription, SequenceEntry, SequenceSplit};
 pub use error::DataError;
 pub use event_frame::EventFrameOptions;
 pub use frame::{Frame, FrameSource, M3edFrames};
-pub use loader::{Draw, Loader, LoaderConfig};
+pub use loader::{Draw, Loader, LoaderConfig, PerturbationRamp};
 pub use local_map::MapRange;
 pub use m3ed::{Camera, M3edFiles, M3edSequence};
 pub use prepare::{PrepareOptions, PrepareReport, prepare, prepare_m3ed};

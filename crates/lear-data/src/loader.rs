@@ -30,6 +30,9 @@ pub enum Draw {
     Train {
         /// The perturbation range (§5.1).
         perturbation: PerturbationRange,
+        /// A curriculum: the range grows from a smaller one to `perturbation` over the first
+        /// steps of the run (none: `perturbation` throughout, as the official loader).
+        ramp: Option<PerturbationRamp>,
         /// The augmentation.
         augment: AugmentOptions,
     },
@@ -41,6 +44,31 @@ pub enum Draw {
         /// The range of the seeded draws for sequences without rows.
         fallback: PerturbationRange,
     },
+}
+
+/// A perturbation curriculum: batch g of the run (0-based, counted over epochs) draws from
+/// the range `start + (end − start)·min(1, g / steps)`, each limit interpolated linearly.
+///
+/// Not in the official code (its range is fixed, §5.1): a network trained for a CPU budget
+/// learns large corrections faster when it first learns small ones.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PerturbationRamp {
+    /// The range of the first batch.
+    pub start: PerturbationRange,
+    /// Batches over which the range reaches the final one (0: no ramp).
+    pub steps: u64,
+}
+
+impl PerturbationRamp {
+    /// The range of run batch `batch` when the final range is `end`.
+    pub fn range_at(&self, end: &PerturbationRange, batch: u64) -> PerturbationRange {
+        if self.steps == 0 || batch >= self.steps {
+            return *end;
+        }
+        let f = batch as f64 / self.steps as f64;
+        let lerp = |a: f64, b: f64| a + (b - a) * f;
+        PerturbationRange { max_r_deg: lerp(self.start.max_r_deg, end.max_r_deg), max_t: lerp(self.start.max_t, end.max_t) }
+    }
 }
 
 /// Loader settings.
@@ -88,11 +116,18 @@ impl Job {
         let (w, h) = (frame.camera.width, frame.camera.height);
         let crop_err = |e: lear_depth::CropError| DataError::Sample { sequence: frame_name(seq), frame: seq.index[f.row], what: e.to_string() };
         let (perturbation, crop) = match &self.config.draw {
-            Draw::Train { perturbation, augment: aug_opts } => {
+            Draw::Train { perturbation, ramp, augment: aug_opts } => {
                 let crop = CropWindow::random_train(&mut rng, w, h, o.crop_width, o.crop_height).map_err(crop_err)?;
                 let aug = Augmentation::sample(aug_opts, &mut rng);
                 frame = augment(&frame, &aug, aug_opts.mirror_cx);
-                (Perturbation::sample(perturbation, &mut rng), crop)
+                let range = match ramp {
+                    Some(r) => {
+                        let batches = self.frames.len().div_ceil(self.config.batch_size) as u64;
+                        r.range_at(perturbation, self.config.epoch * batches + (j / self.config.batch_size) as u64)
+                    }
+                    None => *perturbation,
+                };
+                (Perturbation::sample(&range, &mut rng), crop)
             }
             Draw::Eval { init_poses, fallback } => {
                 let crop = CropWindow::centre_test(w, h, o.crop_width, o.crop_height).map_err(crop_err)?;
@@ -212,5 +247,22 @@ impl Drop for Loader {
         for h in self.handles.drain(..) {
             let _ = h.join();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_ramp_grows_linearly_to_the_final_range_and_stays_there() {
+        let end = PerturbationRange { max_r_deg: 5.0, max_t: 0.5 };
+        let ramp = PerturbationRamp { start: PerturbationRange { max_r_deg: 1.0, max_t: 0.1 }, steps: 100 };
+        assert_eq!(ramp.range_at(&end, 0), ramp.start);
+        let mid = ramp.range_at(&end, 50);
+        assert!((mid.max_r_deg - 3.0).abs() < 1e-12 && (mid.max_t - 0.3).abs() < 1e-12, "{mid:?}");
+        assert_eq!(ramp.range_at(&end, 100), end);
+        assert_eq!(ramp.range_at(&end, 10_000), end);
+        assert_eq!(PerturbationRamp { steps: 0, ..ramp }.range_at(&end, 0), end, "no ramp");
     }
 }

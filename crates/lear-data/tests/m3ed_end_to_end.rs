@@ -132,7 +132,7 @@ fn prepare_load_and_sample() {
             prefetch: 2,
             sample: sample_opts(),
             targets: Targets::Training,
-            draw: Draw::Train { perturbation: PerturbationRange::default(), augment: Default::default() },
+            draw: Draw::Train { perturbation: PerturbationRange::default(), ramp: None, augment: Default::default() },
         };
         Loader::new(&dataset, dataset.frames(Split::Train), config).unwrap().map(|b| b.unwrap()).collect()
     };
@@ -185,8 +185,19 @@ fn prepare_load_and_sample() {
         prefetch: 2,
         sample: sample_opts(),
         targets: Targets::Training,
-        draw: Draw::Train { perturbation: PerturbationRange::default(), augment: Default::default() },
+        draw: Draw::Train { perturbation: PerturbationRange::default(), ramp: None, augment: Default::default() },
     };
+    // A ramp from zero: the first batch of epoch 0 is unperturbed; past the ramp (epoch 1,
+    // batches 2 and 3 of the run) the draws are the rampless loader's.
+    let ramp = Some(lear_data::PerturbationRamp { start: PerturbationRange { max_r_deg: 0.0, max_t: 0.0 }, steps: 2 });
+    let ramped = |epoch: u64| -> Vec<lear_data::Sample> {
+        let draw = Draw::Train { perturbation: PerturbationRange::default(), ramp, augment: Default::default() };
+        Loader::new(&dataset, dataset.frames(Split::Train), LoaderConfig { epoch, draw, ..train_config.clone() }).unwrap().flat_map(|b| b.unwrap()).collect()
+    };
+    let first = ramped(0);
+    assert!(first[..2].iter().all(|s| s.perturbation == lear_geom::Perturbation { tx: 0.0, ty: 0.0, tz: 0.0, rx: 0.0, ry: 0.0, rz: 0.0 }), "{:?}", first[0].perturbation);
+    assert!(first[2].perturbation.rx != 0.0, "batch 1 draws from half the range");
+    assert_eq!(ramped(1), one.iter().flatten().cloned().collect::<Vec<_>>(), "past the ramp the draws are unchanged");
     let tail = Loader::starting_at(&dataset, dataset.frames(Split::Train), train_config, 1).unwrap();
     assert_eq!(tail.len(), 1);
     assert_eq!(tail.map(|b| b.unwrap()).collect::<Vec<_>>(), one[1..].to_vec());

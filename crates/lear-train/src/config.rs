@@ -16,7 +16,7 @@
 
 use std::path::{Path, PathBuf};
 
-use lear_data::SampleOptions;
+use lear_data::{PerturbationRamp, SampleOptions};
 use lear_data::augment::AugmentOptions;
 use lear_geom::PerturbationRange;
 use lear_net::{LearConfig, NetConfig};
@@ -198,19 +198,32 @@ pub struct PerturbationConfig {
     pub max_r_deg: f64,
     /// Maximum translation along x and y, metres (z is capped at 0.1 m).
     pub max_t: f64,
+    /// A curriculum (not in the official code): over the first `ramp_steps` steps the range
+    /// grows linearly from (`start_r_deg`, `start_t`) to (`max_r_deg`, `max_t`). 0: the
+    /// official fixed range. Validation always draws from the final range.
+    pub ramp_steps: usize,
+    /// The ramp's first rotation limit, degrees.
+    pub start_r_deg: f64,
+    /// The ramp's first translation limit, metres.
+    pub start_t: f64,
 }
 
 impl Default for PerturbationConfig {
     fn default() -> Self {
         let d = PerturbationRange::default();
-        PerturbationConfig { max_r_deg: d.max_r_deg, max_t: d.max_t }
+        PerturbationConfig { max_r_deg: d.max_r_deg, max_t: d.max_t, ramp_steps: 0, start_r_deg: 0.0, start_t: 0.0 }
     }
 }
 
 impl PerturbationConfig {
-    /// As lear-geom's range.
+    /// The final range, as lear-geom's.
     pub fn range(&self) -> PerturbationRange {
         PerturbationRange { max_r_deg: self.max_r_deg, max_t: self.max_t }
+    }
+
+    /// The curriculum, if any.
+    pub fn ramp(&self) -> Option<PerturbationRamp> {
+        (self.ramp_steps > 0).then_some(PerturbationRamp { start: PerturbationRange { max_r_deg: self.start_r_deg, max_t: self.start_t }, steps: self.ramp_steps as u64 })
     }
 }
 
@@ -261,6 +274,12 @@ pub struct TrainConfig {
     pub loss: LossConfig,
     /// The training perturbation range (validation draws from it too, with a fixed seed).
     pub perturbation: PerturbationConfig,
+    /// Start from these weights instead of a seeded initialisation (the official
+    /// `--load_checkpoints`): a checkpoint or run folder of `lear train` with the same
+    /// `arch` and `net`, a model folder of `lear export`, or a model file of `lear import`.
+    /// The optimiser and the schedule start afresh. A resumed run ignores it (its checkpoint
+    /// holds the weights).
+    pub init_weights: Option<PathBuf>,
     /// The augmentation.
     pub augment: AugmentOptions,
 }
@@ -289,6 +308,7 @@ impl Default for TrainConfig {
             optimizer: OptimizerConfig::default(),
             loss: LossConfig::default(),
             perturbation: PerturbationConfig::default(),
+            init_weights: None,
             augment: AugmentOptions::default(),
         }
     }
@@ -367,6 +387,9 @@ impl TrainConfig {
         if !(p.max_r_deg.is_finite() && p.max_r_deg >= 0.0 && p.max_t.is_finite() && p.max_t >= 0.0) {
             return bad("perturbation", format!("max_r_deg {} and max_t {} must be ≥ 0", p.max_r_deg, p.max_t));
         }
+        if p.ramp_steps > 0 && !(p.start_r_deg.is_finite() && p.start_r_deg >= 0.0 && p.start_t.is_finite() && p.start_t >= 0.0) {
+            return bad("perturbation", format!("start_r_deg {} and start_t {} must be ≥ 0", p.start_r_deg, p.start_t));
+        }
         let a = &self.augment;
         if !(0.0..=1.0).contains(&a.mirror_probability) || !(a.max_roll_deg.is_finite() && a.max_roll_deg >= 0.0) {
             return bad("augment", format!("mirror_probability {} must be in [0, 1], max_roll_deg {} ≥ 0", a.mirror_probability, a.max_roll_deg));
@@ -414,6 +437,11 @@ mod tests {
             .to_string();
         assert!(e.contains("pct_start"), "{e}");
         assert!(toml::from_str::<TrainConfig>("stepz = 3").is_err(), "unknown keys are refused");
+        let ramped: TrainConfig = toml::from_str("[perturbation]\nramp_steps = 10\nstart_r_deg = 1.0\nstart_t = 0.1\n").unwrap();
+        assert_eq!(ramped.perturbation.ramp().map(|r| (r.steps, r.start.max_r_deg, r.start.max_t)), Some((10, 1.0, 0.1)));
+        assert_eq!(TrainConfig::default().perturbation.ramp(), None, "the official fixed range by default");
+        let e = TrainConfig { perturbation: PerturbationConfig { start_t: -0.1, ..ramped.perturbation }, ..c.clone() }.validate(Path::new("r.toml")).unwrap_err().to_string();
+        assert!(e.contains("start_t"), "{e}");
         assert_eq!("direct-mask".parse::<Arch>().unwrap(), Arch::DirectMask);
         assert!("raft".parse::<Arch>().unwrap_err().contains("expected"));
     }

@@ -183,9 +183,10 @@ pub fn train(config: &TrainConfig, run: &RunDir, resume: bool, device: &Device, 
 }
 
 /// The configuration keys a resumed run must share with the original: all but where the data
-/// is, where the run is and how many loader threads build it (none changes a result).
+/// is, where the run is, how many loader threads build it (none changes a result) and the
+/// initial weights (the checkpoint holds the weights now).
 fn resume_identity(config: &TrainConfig) -> TrainConfig {
-    TrainConfig { data: None, description: None, out: None, workers: 1, ..config.clone() }
+    TrainConfig { data: None, description: None, out: None, workers: 1, init_weights: None, ..config.clone() }
 }
 
 fn adamw(config: &TrainConfig) -> ModuleOptimizer {
@@ -237,7 +238,11 @@ fn train_with<M: FlowNet>(config: &TrainConfig, run: &RunDir, resume: bool, devi
             });
         }
         (_, None) => {
-            let fresh = Trainer::<M>::new(config, device)?;
+            let mut fresh = Trainer::<M>::new(config, device)?;
+            if let Some(path) = &config.init_weights {
+                fresh.model = crate::checkpoint::load_initial_weights(fresh.model, config, path)?;
+                tracing::info!(from = %path.display(), "initial weights loaded");
+            }
             (0, fresh.model, fresh.optim, CheckpointState { format: STATE_FORMAT.into(), step: 0, best: None, edge_skipped: 0 })
         }
     };
@@ -263,7 +268,7 @@ fn train_with<M: FlowNet>(config: &TrainConfig, run: &RunDir, resume: bool, devi
                 prefetch: 2,
                 sample: config.sample_options(),
                 targets: Targets::Training,
-                draw: Draw::Train { perturbation: config.perturbation.range(), augment: config.augment },
+                draw: Draw::Train { perturbation: config.perturbation.range(), ramp: config.perturbation.ramp(), augment: config.augment },
             };
             loader = Some((epoch, Loader::starting_at(&dataset, &train_frames, loader_config, b)?));
         }

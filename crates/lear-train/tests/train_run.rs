@@ -103,7 +103,7 @@ fn a_tiny_evloc_overfits_two_samples() {
         prefetch: 1,
         sample: config.sample_options(),
         targets: Targets::Training,
-        draw: Draw::Train { perturbation: config.perturbation.range(), augment: config.augment },
+        draw: Draw::Train { perturbation: config.perturbation.range(), ramp: None, augment: config.augment },
     };
     let samples = Loader::new(&dataset, dataset.frames(Split::Train), loader).unwrap().next().unwrap().unwrap();
     assert_eq!(samples.len(), 2);
@@ -160,6 +160,31 @@ fn a_stopped_and_resumed_run_equals_an_uninterrupted_one_and_evaluates() {
     assert_eq!(std::fs::read_to_string(whole.val()).unwrap(), std::fs::read_to_string(split.val()).unwrap());
     assert_eq!(std::fs::read_to_string(whole.metrics()).unwrap().lines().count(), 7);
 
+    // A run started from the finished run's weights (`init_weights`) begins where it ended: one
+    // step at a negligible rate leaves its convolution and linear weights as they were (the
+    // tensors longer than a channel vector; BatchNorm's running statistics do move in a step).
+    let warm_config = TrainConfig {
+        steps: 1,
+        checkpoint_every: 1,
+        val_every: 1,
+        init_weights: Some(whole.checkpoint(6)),
+        optimizer: OptimizerConfig { lr: 1e-12, ..config.optimizer },
+        ..config.clone()
+    };
+    let warm = RunDir::new(&root.path().join("warm"));
+    train(&warm_config, &warm, false, &device, &mut |_| ControlFlow::Continue(())).unwrap();
+    let kernel_diff = |x: &[Vec<f32>], y: &[Vec<f32>]| {
+        x.iter().zip(y).filter(|(p, _)| p.len() > 64).flat_map(|(p, q)| p.iter().zip(q.iter()).map(|(u, v)| (u - v).abs())).fold(0.0, f32::max)
+    };
+    let started = weights(&lear_train::checkpoint::load_checkpoint_model::<BackboneEvent>(&warm.checkpoint(1), &device).unwrap().0);
+    let moved = kernel_diff(&a, &started);
+    assert!(moved < 1e-6, "warm start moved the weights by {moved}");
+    let earlier = weights(&lear_train::checkpoint::load_checkpoint_model::<BackboneEvent>(&whole.checkpoint(2), &device).unwrap().0);
+    assert!(kernel_diff(&a, &earlier) > 1e-4, "the check can fail: training moves the weights");
+    let other_arch = TrainConfig { arch: Arch::Lear, ..warm_config.clone() };
+    let e = train(&other_arch, &RunDir::new(&root.path().join("warm-lear")), false, &device, &mut |_| ControlFlow::Continue(())).unwrap_err().to_string();
+    assert!(e.contains("init_weights") && e.contains("`evloc`") && e.contains("`lear`"), "{e}");
+
     // Evaluation of the run's best checkpoint on the test split.
     let out = root.path().join("eval");
     let request = EvalRequest {
@@ -174,6 +199,8 @@ fn a_stopped_and_resumed_run_equals_an_uninterrupted_one_and_evaluates() {
         figure_frames: 1,
         out: out.clone(),
         workers: 1,
+        flow_match: Default::default(),
+        gt_flow: false,
     };
     let result = run_eval(&request, &device, &mut |_, _, _| {}).unwrap();
     let test_frames = open_dataset(&config).unwrap().test.len();
