@@ -36,6 +36,9 @@ pub struct DemoArgs {
     /// Event-camera width and height, px (the default model's training data: 640×360).
     #[arg(long, default_value = "640x360")]
     sensor: String,
+    /// Flow2Pose's matching: official (the flow truncated to whole pixels) or subpixel.
+    #[arg(long, default_value_t = lear_pnp::FlowMatchMode::default(), value_parser = crate::train::parse_flow2pose)]
+    flow2pose: lear_pnp::FlowMatchMode,
     /// Backend and device.
     #[arg(long, value_enum, default_value_t = default_backend())]
     backend: Backend,
@@ -77,7 +80,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         name: Some(name),
         camera: lear_data::Camera::Left,
         init: InitPoses::Rows(rows),
-        refine: RefineOptions { gt_flow: true, ..RefineOptions::default() },
+        refine: RefineOptions { gt_flow: true, flow_match: args.flow2pose, ..RefineOptions::default() },
         keep_iterations_of: figure,
     };
     let out = args.out.join("localize");

@@ -62,6 +62,9 @@ pub struct LocalizeArgs {
     /// Also build the GT flow of every frame and report the EPE.
     #[arg(long)]
     pub epe: bool,
+    /// Flow2Pose's matching: official (the flow truncated to whole pixels) or subpixel.
+    #[arg(long, default_value_t = lear_pnp::FlowMatchMode::default(), value_parser = crate::train::parse_flow2pose)]
+    pub flow2pose: lear_pnp::FlowMatchMode,
     /// GT ids whose per-iteration flow and edge maps are drawn (comma-separated).
     #[arg(long, value_delimiter = ',')]
     pub figure_frames: Vec<usize>,
@@ -111,7 +114,7 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
     let (init, source) = init_source(&args)?;
     let device = args.backend.device();
     let model = Model::load(&args.model, &device).context("loading the model")?;
-    let refine = RefineOptions { iters: args.iters, size: args.size.as_deref().map(parse_size).transpose()?, gt_flow: args.epe, ..RefineOptions::default() };
+    let refine = RefineOptions { iters: args.iters, size: args.size.as_deref().map(parse_size).transpose()?, gt_flow: args.epe, flow_match: args.flow2pose, ..RefineOptions::default() };
     let tracking = matches!(init, InitPoses::Track { .. });
     let request = LocalizeRequest { sequence: args.sequence.clone(), name: args.name.clone(), camera: args.camera, init, refine, keep_iterations_of: args.figure_frames.clone() };
     let (output, summary) = run_request(&model, &request, &source, &args.out, tracking, &device)?;
@@ -166,8 +169,8 @@ pub(crate) fn run_request(
 /// Prints the run's numbers.
 pub(crate) fn print_summary(output: &LocalizeOutput, s: &LocalizeSummary) {
     println!(
-        "{}: {} frames at {}×{}, {} iterations, {} ({} failed or coasting)",
-        s.sequence, s.frames, s.size.0, s.size.1, s.iters, s.arch, s.failures
+        "{}: {} frames at {}×{}, {} iterations, {}, Flow2Pose {} ({} failed or coasting)",
+        s.sequence, s.frames, s.size.0, s.size.1, s.iters, s.arch, s.flow2pose, s.failures
     );
     println!("                 median trans  median rot   mean trans   mean rot");
     println!("  initial        {:>9.2} cm {:>9.3}° {:>9.2} cm {:>9.3}°", s.init_median_trans_cm, s.init_median_rot_deg, s.init_mean_trans_cm, s.init_mean_rot_deg);

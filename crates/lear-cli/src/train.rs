@@ -15,6 +15,7 @@ use lear_train::{Event, TrainConfig, train};
 
 // Training and evaluation run on the benchmarks' backends (one enum for the whole CLI).
 use crate::bench_net::{BenchBackend as Backend, default_backend};
+use lear_pnp::FlowMatchMode;
 
 /// Flags of `lear train`; each overrides the config key of the same name.
 #[derive(clap::Args, Debug)]
@@ -70,6 +71,10 @@ fn parse_net(s: &str) -> Result<NetSize, String> {
         "tiny" => Ok(NetSize::Tiny),
         other => Err(format!("net `{other}`: expected paper, small or tiny")),
     }
+}
+
+pub(crate) fn parse_flow2pose(s: &str) -> Result<FlowMatchMode, String> {
+    s.parse()
 }
 
 pub(crate) fn parse_size(text: &str) -> anyhow::Result<(usize, usize)> {
@@ -215,6 +220,13 @@ pub struct EvalArgs {
     /// Loader threads.
     #[arg(long, default_value_t = 2)]
     workers: usize,
+    /// Flow2Pose's matching: official (the flow truncated to whole pixels) or subpixel.
+    #[arg(long, default_value_t = FlowMatchMode::default(), value_parser = parse_flow2pose)]
+    flow2pose: FlowMatchMode,
+    /// Run Flow2Pose on the ground-truth flow (its upper bound; no network), on the pixels
+    /// that have one.
+    #[arg(long)]
+    gt_flow: bool,
     /// Backend and device.
     #[arg(long, value_enum, default_value_t = default_backend())]
     backend: Backend,
@@ -234,6 +246,8 @@ pub fn run_eval_command(args: EvalArgs) -> anyhow::Result<()> {
         figure_frames: args.figure_frames,
         out: args.out,
         workers: args.workers,
+        flow_match: args.flow2pose,
+        gt_flow: args.gt_flow,
     };
     let progress = bar(0, "{bar:30} {pos}/{len} frames [{elapsed_precise}, eta {eta}]")?;
     let output = run_eval(&request, &args.backend.device(), &mut |done, n, _| {

@@ -11,7 +11,7 @@ use burn::tensor::Device;
 use lear_data::{M3edFrames, Targets, build_sample};
 use lear_depth::CropWindow;
 use lear_geom::Perturbation;
-use lear_pnp::PnpOptions;
+use lear_pnp::{FlowMatchMode, PnpOptions};
 use lear_train::{EvalOptions, FrameIterations, FrameResult, evaluate_sample};
 use nalgebra::Isometry3;
 
@@ -29,11 +29,13 @@ pub struct RefineOptions {
     pub pnp: PnpOptions,
     /// Also build the GT flow, for the EPE (costs a second projection per frame).
     pub gt_flow: bool,
+    /// How Flow2Pose turns the flow into observations.
+    pub flow_match: FlowMatchMode,
 }
 
 impl Default for RefineOptions {
     fn default() -> Self {
-        RefineOptions { iters: None, size: None, pnp: PnpOptions::lear_exact(), gt_flow: false }
+        RefineOptions { iters: None, size: None, pnp: PnpOptions::lear_exact(), gt_flow: false, flow_match: FlowMatchMode::default() }
     }
 }
 
@@ -76,6 +78,7 @@ impl<'a> FrameRefiner<'a> {
         }
         let mut eval = EvalOptions::new(options.iters.unwrap_or(model.card.iters), f64::from(model.card.max_depth_m));
         eval.pnp = options.pnp;
+        eval.flow_match = options.flow_match;
         Ok(FrameRefiner { model, frames, device: device.clone(), eval, size, gt_flow: options.gt_flow })
     }
 

@@ -56,6 +56,8 @@ pub struct LocalizeSummary {
     pub iters: usize,
     /// `rows` (given initial poses) or `track`.
     pub mode: String,
+    /// Flow2Pose's matching: `official` (the flow truncated to whole pixels) or `subpixel`.
+    pub flow2pose: String,
     /// Frames processed.
     pub frames: usize,
     /// Frames without a pose (Flow2Pose failed), or in tracking, not trusted (coasting).
@@ -110,6 +112,7 @@ pub fn summarise(output: &LocalizeOutput, model: &str, arch: &str, tracking: boo
         size: output.size,
         iters: output.iters,
         mode: if tracking { "track" } else { "rows" }.into(),
+        flow2pose: output.flow_match.name().into(),
         frames: frames.len(),
         failures,
         fps: if output.seconds > 0.0 { frames.len() as f64 / output.seconds } else { f64::NAN },

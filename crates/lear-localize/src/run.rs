@@ -118,6 +118,8 @@ pub struct LocalizeOutput {
     pub size: (usize, usize),
     /// Flow iterations.
     pub iters: usize,
+    /// Flow2Pose's matching.
+    pub flow_match: lear_pnp::FlowMatchMode,
     /// Every frame, in processing order.
     pub frames: Vec<LocalizedFrame>,
     /// Wall time of the loop over the frames (built and refined), seconds.
@@ -256,6 +258,7 @@ pub fn localize(
         sequence: frames.sequence.files.sequence.clone(),
         size: refiner.size(),
         iters: request.refine.iters.unwrap_or(model.card.iters),
+        flow_match: request.refine.flow_match,
         frames: out,
         seconds: started.elapsed().as_secs_f64(),
         lost_at,

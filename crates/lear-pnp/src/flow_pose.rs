@@ -10,6 +10,47 @@ use crate::ransac::{AbsolutePose, PnpError, PnpOptions, estimate_absolute_pose};
 /// A pixel `(row, col)`.
 pub type Pixel = (usize, usize);
 
+/// How Flow2Pose turns the flow into 2D observations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FlowMatchMode {
+    /// The official warp (§8.1, [`warp_matches`]): the flow truncated toward zero, the integer
+    /// target pixel as the observation, the official z-test with its quirks. Truncation biases
+    /// every observation by about half a pixel toward the source: a floor on the accuracy.
+    #[default]
+    Official,
+    /// Sub-pixel ([`subpixel_matches`]): the observation is the source pixel plus the flow,
+    /// untruncated; the one-match-per-target z-test is kept on the pixel that contains the
+    /// observation, and only its nearest source is kept.
+    SubPixel,
+}
+
+impl FlowMatchMode {
+    /// The name used in options and files: `official` or `subpixel`.
+    pub fn name(self) -> &'static str {
+        match self {
+            FlowMatchMode::Official => "official",
+            FlowMatchMode::SubPixel => "subpixel",
+        }
+    }
+}
+
+impl std::fmt::Display for FlowMatchMode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for FlowMatchMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "official" => Ok(FlowMatchMode::Official),
+            "subpixel" => Ok(FlowMatchMode::SubPixel),
+            other => Err(format!("Flow2Pose mode `{other}`: expected official or subpixel")),
+        }
+    }
+}
+
 /// Inputs of Flow2Pose, all on the **cropped** image of `height × width` pixels.
 #[derive(Debug, Clone, Copy)]
 pub struct FlowPoseInput<'a> {
@@ -30,6 +71,8 @@ pub struct FlowPoseInput<'a> {
     pub crop_col: f64,
     /// Depth normalisation, metres (`MAX_DEPTH`).
     pub max_depth: f64,
+    /// How the flow becomes observations.
+    pub mode: FlowMatchMode,
 }
 
 /// One correspondence of §8.1–8.2.
@@ -37,8 +80,11 @@ pub struct FlowPoseInput<'a> {
 pub struct FlowMatch {
     /// Source pixel (row, col) in the initial (depth) view.
     pub source: (usize, usize),
-    /// Target pixel (row, col) in the event view.
+    /// Target pixel (row, col) in the event view: the one the observation falls in.
     pub target: (usize, usize),
+    /// The 2D observation (x = column, y = row) in the crop, px: the target pixel itself in
+    /// the official mode, the source pixel plus the flow in the sub-pixel mode.
+    pub observed: Point2<f64>,
     /// The back-projected point in the initial camera frame, metres.
     pub p_init: Point3<f64>,
 }
@@ -152,19 +198,61 @@ pub fn warp_matches(input: &FlowPoseInput) -> Result<Vec<(Pixel, Pixel)>, FlowPo
         .collect())
 }
 
-/// §8.1–8.2: the matches with their back-projected 3D points, using the crop-adjusted principal
-/// point `cx′ = cx − crop_col`, `cy′ = cy − crop_row` and both focal lengths.
+/// The sub-pixel matches of [`FlowMatchMode::SubPixel`]: each source pixel with a point
+/// (depth > 0) observes `(col + Δu, row + Δv)`; the target is the pixel containing it
+/// (`⌊·⌋`, the convention of the GT flow, §4.5). Targets outside the crop are dropped; of the
+/// sources landing in one target pixel only the nearest is kept (ties: the first in row-major
+/// order), the official z-test without its quirks. Returns (source, target, observation
+/// (x, y)), in row-major source order.
+pub fn subpixel_matches(input: &FlowPoseInput) -> Result<Vec<(Pixel, Pixel, Point2<f64>)>, FlowPoseError> {
+    validate(input)?;
+    let (h, w) = (input.height, input.width);
+    let hw = h * w;
+    let mut winner = vec![usize::MAX; hw];
+    for src in 0..hw {
+        let d = input.depth[src];
+        if d <= 0.0 {
+            continue;
+        }
+        let (x, y) = ((src % w) as f64 + f64::from(input.flow[src]), (src / w) as f64 + f64::from(input.flow[hw + src]));
+        let (tc, tr) = (x.floor(), y.floor());
+        if tc < 0.0 || tr < 0.0 || tc >= w as f64 || tr >= h as f64 {
+            continue;
+        }
+        let target = tr as usize * w + tc as usize;
+        if winner[target] == usize::MAX || d < input.depth[winner[target]] {
+            winner[target] = src;
+        }
+    }
+    let mut matches: Vec<(Pixel, Pixel, Point2<f64>)> = (0..hw)
+        .filter(|&t| winner[t] != usize::MAX)
+        .map(|t| {
+            let src = winner[t];
+            let observed = Point2::new((src % w) as f64 + f64::from(input.flow[src]), (src / w) as f64 + f64::from(input.flow[hw + src]));
+            ((src / w, src % w), (t / w, t % w), observed)
+        })
+        .collect();
+    matches.sort_unstable_by_key(|m| m.0);
+    Ok(matches)
+}
+
+/// §8.1–8.2: the matches of `input.mode` with their back-projected 3D points, using the
+/// crop-adjusted principal point `cx′ = cx − crop_col`, `cy′ = cy − crop_row` and both focal
+/// lengths.
 pub fn flow_matches(input: &FlowPoseInput) -> Result<Vec<FlowMatch>, FlowPoseError> {
-    let pairs = warp_matches(input)?;
+    let pairs: Vec<(Pixel, Pixel, Point2<f64>)> = match input.mode {
+        FlowMatchMode::Official => warp_matches(input)?.into_iter().map(|(s, t)| (s, t, Point2::new(t.1 as f64, t.0 as f64))).collect(),
+        FlowMatchMode::SubPixel => subpixel_matches(input)?,
+    };
     let [fx, fy, cx, cy] = input.calib;
     let (cx_crop, cy_crop) = (cx - input.crop_col, cy - input.crop_row);
     Ok(pairs
         .into_iter()
-        .map(|(source, target)| {
+        .map(|(source, target, observed)| {
             let (r, c) = source;
             let z = f64::from(input.depth[r * input.width + c]) * input.max_depth;
             let p_init = Point3::new((c as f64 - cx_crop) * z / fx, (r as f64 - cy_crop) * z / fy, z);
-            FlowMatch { source, target, p_init }
+            FlowMatch { source, target, observed, p_init }
         })
         .collect())
 }
@@ -178,7 +266,7 @@ pub fn flow_to_pose(input: &FlowPoseInput, options: &PnpOptions) -> Result<FlowP
     }
     let [fx, _, cx, cy] = input.calib;
     let camera = Camera::SimplePinhole { f: fx, cx: cx - input.crop_col, cy: cy - input.crop_row };
-    let points2d: Vec<Point2<f64>> = matches.iter().map(|m| Point2::new(m.target.1 as f64, m.target.0 as f64)).collect();
+    let points2d: Vec<Point2<f64>> = matches.iter().map(|m| m.observed).collect();
     let points3d: Vec<Point3<f64>> = matches.iter().map(|m| m.p_init).collect();
     match estimate_absolute_pose(&points2d, &points3d, &camera, options) {
         Ok(pnp) => {
@@ -250,6 +338,7 @@ mod tests {
             crop_row: 2.0,
             crop_col: 3.0,
             max_depth: 10.0,
+            mode: FlowMatchMode::Official,
         }
     }
 
@@ -284,6 +373,53 @@ mod tests {
         set(&mut flow, 1, 0, 0.0, -1.0);
         let pairs = warp_matches(&input(&flow, &depth)).expect("valid input");
         assert_eq!(pairs, vec![((0, 0), (1, 2)), ((1, 1), (1, 2)), ((4, 5), (3, 4))]);
+    }
+
+    #[test]
+    fn subpixel_rules() {
+        let mut flow = vec![0.0f32; 2 * H * W];
+        let mut depth = vec![0.5f32; H * W];
+        for v in depth.iter_mut().skip(2 * W) {
+            *v = 0.0; // rows 2.. have no points
+        }
+        // (0,0) → (1.25, 2.5): pixel (1, 2). (0,1) → (1.5, 2.75), same pixel, farther: dropped.
+        set(&mut flow, 0, 0, 2.5, 1.25);
+        set(&mut flow, 0, 1, 1.75, 1.5);
+        depth[1] = 0.7;
+        // (1,1) → (1.5, 2.25), same pixel and nearest: it wins, and (0,0) is cleared.
+        set(&mut flow, 1, 1, 1.25, 0.5);
+        depth[W + 1] = 0.2;
+        // Small flows are observations too: (0,3) stays at (0.4, 3.3).
+        set(&mut flow, 0, 3, 0.3, 0.4);
+        // Negative fractions floor, not truncate: (1,5) → (0.8, 4.5), pixel (0, 4), where it is
+        // nearer than (0,4)'s own point (zero flow): (0,4) is dropped.
+        set(&mut flow, 1, 5, -0.5, -0.2);
+        depth[W + 5] = 0.3;
+        // Outside the crop: (0,7) → x = 8.0.
+        set(&mut flow, 0, 7, 1.0, 0.0);
+        // A source without a point never competes: (2,2) → (1.2, 2.0) is ignored.
+        set(&mut flow, 2, 2, 0.0, -0.8);
+        let got = subpixel_matches(&input(&flow, &depth)).expect("valid input");
+        let pixels: Vec<(Pixel, Pixel)> = got.iter().map(|m| (m.0, m.1)).collect();
+        let unmoved = |p: Pixel| (p, p);
+        let expected = vec![
+            unmoved((0, 2)),
+            unmoved((0, 3)),
+            unmoved((0, 5)),
+            unmoved((0, 6)),
+            unmoved((1, 0)),
+            ((1, 1), (1, 2)),
+            unmoved((1, 3)),
+            unmoved((1, 4)),
+            ((1, 5), (0, 4)),
+            unmoved((1, 6)),
+            unmoved((1, 7)),
+        ];
+        assert_eq!(pixels, expected, "row-major, nearest per target, no empty source, nothing outside");
+        let observed = |src: Pixel| got.iter().find(|m| m.0 == src).map(|m| (m.2.x, m.2.y));
+        assert_eq!(observed((1, 1)), Some((2.25, 1.5)));
+        assert_eq!(observed((0, 3)), Some((3.0 + f64::from(0.3f32), f64::from(0.4f32))));
+        assert_eq!(observed((1, 5)), Some((4.5, 1.0 + f64::from(-0.2f32))));
     }
 
     #[test]
@@ -349,7 +485,7 @@ mod tests {
                 flow[h * w + r * w + c] = (v - r as f64) as f32;
             }
         }
-        let input = FlowPoseInput { flow: &flow, depth: &depth, height: h, width: w, calib, crop_row, crop_col, max_depth };
+        let input = FlowPoseInput { flow: &flow, depth: &depth, height: h, width: w, calib, crop_row, crop_col, max_depth, mode: FlowMatchMode::Official };
         let FlowPoseOutcome::Pose(pose) = flow_to_pose(&input, &PnpOptions::default()).expect("valid input") else {
             panic!("no pose");
         };

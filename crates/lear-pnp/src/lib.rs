@@ -27,7 +27,7 @@ pub mod sampler;
 pub mod score;
 
 pub use camera::Camera;
-pub use flow_pose::{FlowPose, FlowPoseError, FlowPoseInput, FlowPoseOutcome, Pixel, flow_to_pose};
+pub use flow_pose::{FlowMatchMode, FlowPose, FlowPoseError, FlowPoseInput, FlowPoseOutcome, Pixel, flow_to_pose};
 pub use lm::{LmOptions, LmReport};
 pub use loss::RobustLoss;
 pub use pose::CameraPose;

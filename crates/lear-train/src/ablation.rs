@@ -109,6 +109,8 @@ pub fn run_ablation(config: &AblationConfig, device: &Device, on_event: &mut dyn
             figure_frames: 1,
             out: run_root.join("eval"),
             workers: config.base.workers,
+            flow_match: Default::default(),
+            gt_flow: false,
         };
         let output = run_eval(&request, device, &mut |_, _, _| {})?;
         rows.push(AblationRow { arch, summary: output.summary });

@@ -10,7 +10,7 @@ use std::time::Instant;
 use burn::tensor::{Device, Tensor};
 use lear_data::Sample;
 use lear_geom::{PoseErrors, pose_errors};
-use lear_pnp::{FlowPoseInput, FlowPoseOutcome, PnpOptions, flow_to_pose};
+use lear_pnp::{FlowMatchMode, FlowPoseInput, FlowPoseOutcome, PnpOptions, flow_to_pose};
 use nalgebra::{Isometry3, Vector3};
 use serde::Serialize;
 
@@ -32,12 +32,18 @@ pub struct EvalOptions {
     /// Positions (in evaluation order) of the frames whose per-iteration flows and edge maps
     /// are kept for figures.
     pub keep_iterations_of: Vec<usize>,
+    /// How Flow2Pose turns the flow into observations (official truncation or sub-pixel).
+    pub flow_match: FlowMatchMode,
+    /// Use the ground-truth flow instead of the network's (Flow2Pose's upper bound): the
+    /// network is not run, and only the pixels with a GT flow are matched (elsewhere the GT
+    /// says nothing, and a zero flow there would be a false match).
+    pub gt_flow: bool,
 }
 
 impl EvalOptions {
     /// The official test settings with `iters` iterations.
     pub fn new(iters: usize, max_depth_m: f64) -> Self {
-        EvalOptions { iters, max_depth_m, pnp: PnpOptions::lear_exact(), keep_iterations_of: Vec::new() }
+        EvalOptions { iters, max_depth_m, pnp: PnpOptions::lear_exact(), keep_iterations_of: Vec::new(), flow_match: FlowMatchMode::default(), gt_flow: false }
     }
 }
 
@@ -157,9 +163,19 @@ pub fn evaluate_sample(
     let bad = |what: String| TrainError::Frame { sequence: sample.sequence.clone(), frame: sample.index, what };
     let batch = make_batch(std::slice::from_ref(sample), arch, f32::INFINITY, device)?;
     let [h, w] = batch.size;
-    let inference = infer(batch.depth.clone(), batch.event.clone(), options.iters, keep)?;
     let read = |t: burn::tensor::Tensor<4>| t.into_data().try_into_vec_as::<f32>().map_err(|e| bad(format!("reading the flow: {e:?}")));
-    let flow = read(inference.flow.clone())?;
+    let (inference, flow) = if options.gt_flow {
+        let gt = sample.gt.as_ref().ok_or_else(|| bad("the ground-truth flow was asked for, but the sample has no GT".into()))?;
+        let mut flow: Vec<f32> = gt.flow.data.iter().map(|g| g[0]).collect();
+        flow.extend(gt.flow.data.iter().map(|g| g[1]));
+        let tensor = Tensor::<4>::from_data(burn::tensor::TensorData::new(flow.clone(), [1, 2, h, w]), device);
+        let inference = Inference { flow: tensor.clone(), flows: if keep { vec![tensor] } else { Vec::new() }, edges: Vec::new(), encode_ms: 0.0, iterate_ms: 0.0 };
+        (inference, flow)
+    } else {
+        let inference = infer(batch.depth.clone(), batch.event.clone(), options.iters, keep)?;
+        let flow = read(inference.flow.clone())?;
+        (inference, flow)
+    };
 
     // EPE and F1 over the pixels with a non-zero (integer) GT flow (§9).
     let hw = h * w;
@@ -189,9 +205,17 @@ pub fn evaluate_sample(
     if sample.gt.is_some() && gt_pixels == 0 {
         failure = Some("no GT flow pixel (NaN EPE)".to_string());
     } else {
+        let gt_masked_depth: Vec<f32>;
+        let depth = if options.gt_flow {
+            gt_masked_depth = batch.depth_values.iter().zip(gt_flow_data).map(|(&d, g)| if g[0] != 0.0 || g[1] != 0.0 { d } else { 0.0 }).collect();
+            &gt_masked_depth
+        } else {
+            &batch.depth_values
+        };
         let input = FlowPoseInput {
             flow: &flow,
-            depth: &batch.depth_values,
+            depth,
+            mode: options.flow_match,
             height: h,
             width: w,
             calib: [cam.fx, cam.fy, cam.cx, cam.cy],

@@ -42,6 +42,11 @@ pub struct EvalRequest {
     pub out: PathBuf,
     /// Loader threads.
     pub workers: usize,
+    /// Flow2Pose's matching.
+    pub flow_match: lear_pnp::FlowMatchMode,
+    /// Evaluate Flow2Pose on the ground-truth flow instead of the network's (the upper bound;
+    /// see [`EvalOptions::gt_flow`]).
+    pub gt_flow: bool,
 }
 
 /// What an evaluation produced.
@@ -136,6 +141,8 @@ fn run_with<M: FlowNet>(
     )?;
     let iters = request.iters.unwrap_or(config.test_iters);
     let mut options = EvalOptions::new(iters, f64::from(config.max_depth_m));
+    options.flow_match = request.flow_match;
+    options.gt_flow = request.gt_flow;
     let n = frames.len();
     options.keep_iterations_of = (0..request.figure_frames.min(n)).map(|k| k * n / request.figure_frames.min(n).max(1)).collect();
     let mut done = 0;
@@ -162,6 +169,8 @@ fn run_with<M: FlowNet>(
             arch: config.arch.name().into(),
             split: format!("{:?}", request.split).to_lowercase(),
             iters,
+            flow2pose: request.flow_match.name().into(),
+            flow: if request.gt_flow { "ground truth" } else { "network" }.into(),
             peak_rss_mib: peak_rss_mib(),
             sequences: sequences.clone(),
         },

@@ -98,6 +98,10 @@ pub struct SummaryFile<'a> {
     pub split: String,
     /// Flow iterations.
     pub iters: usize,
+    /// Flow2Pose's matching: `official` (truncated flow) or `subpixel`.
+    pub flow2pose: String,
+    /// Whose flow Flow2Pose read: `network` or `ground truth` (the upper bound).
+    pub flow: String,
     /// The process's peak resident memory, MiB (Linux; NaN elsewhere).
     pub peak_rss_mib: f64,
     /// Per sequence.
