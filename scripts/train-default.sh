@@ -9,7 +9,9 @@
 # simply started again. The run folders live outside the repository.
 #
 # Each network trains in two stages: `ARCH-warmup` on small perturbations, then `ARCH` from the
-# warm-up's best weights on a perturbation range growing to the test range (the configs say why).
+# warm-up's best weights on a perturbation range growing to the test range (the configs say why);
+# STEPS=N stops each stage's sitting at step N. A run folder made by an earlier recipe is refused
+# on resume ("trained with another configuration"): move it aside.
 #
 # Usage: scripts/train-default.sh [stage ...]      stages: data lear evloc eval export (default: all)
 #   RUNS=DIR          where everything is written [default: $HOME/lear-default-runs]
@@ -53,10 +55,21 @@ train() {
     "$lear" train --config "$configs/$name.toml" --data "$runs/prepared" --description "$configs/dataset.toml" \
         --out "$out" --backend "$backend" "${resume[@]}" "${steps[@]}" "$@"
 }
+# finished CONFIG: its run has the checkpoint of its last step.
+finished() {
+    local steps
+    steps=$(sed -n 's/^steps *= *//p' "$configs/$1.toml")
+    [ -d "$runs/$1/checkpoints/step-$(printf %08d "$steps")" ]
+}
 for arch in lear evloc; do
     if has "$arch"; then
         train "$arch-warmup"
-        train "$arch" --init-weights "$runs/$arch-warmup"
+        # Stage 2 starts from the finished warm-up only (a resumed stage 2 reads its checkpoint).
+        if finished "$arch-warmup"; then
+            train "$arch" --init-weights "$runs/$arch-warmup"
+        else
+            echo "$arch-warmup stopped before its last step: run this again to finish it, then $arch starts" >&2
+        fi
     fi
 done
 
@@ -69,5 +82,5 @@ fi
 
 if has export; then
     "$lear" export --checkpoint "$runs/lear" --out models/default \
-        --trained-on "scripts/train-default.sh: $configs/lear.toml on $configs/dataset.toml (simulated, 640x360)"
+        --trained-on "scripts/train-default.sh: $configs/lear-warmup.toml, then $configs/lear.toml from its best weights, on $configs/dataset.toml (simulated, 640x360)"
 fi

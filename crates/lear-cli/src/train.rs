@@ -247,7 +247,7 @@ pub fn run_eval_command(args: EvalArgs) -> anyhow::Result<()> {
         out: args.out,
         workers: args.workers,
         flow_match: args.flow2pose,
-        gt_flow: args.gt_flow,
+        flow_source: if args.gt_flow { lear_train::eval::FlowSource::GroundTruth } else { lear_train::eval::FlowSource::Network },
     };
     let progress = bar(0, "{bar:30} {pos}/{len} frames [{elapsed_precise}, eta {eta}]")?;
     let output = run_eval(&request, &args.backend.device(), &mut |done, n, _| {

@@ -67,8 +67,8 @@ fn exact_flow_is_recovered_exactly_by_the_subpixel_mode_and_not_by_the_official_
     let (rot_off, t_off) = errors(&flow, &depth, FlowMatchMode::Official, &gt_from_init);
     eprintln!("exact flow: official {rot_off:.4}° / {t_off:.3} cm, sub-pixel {rot_sub:.6}° / {t_sub:.5} cm");
     assert!(rot_sub < 0.01 && t_sub < 0.1, "sub-pixel: {rot_sub}° / {t_sub} cm");
-    // The official floor (measured 0.11° / 0.93 cm on this kind of frame in both the official
-    // code and ours): well above the sub-pixel mode's.
+    // The official floor (0.17° / 1.8 cm on this frame; 0.11° / 0.93 cm on the frame where the
+    // official code and ours were first compared): well above the sub-pixel mode's.
     assert!(rot_off > 0.03 || t_off > 0.3, "official: {rot_off}° / {t_off} cm shows no floor");
 }
 

@@ -86,6 +86,9 @@ pub struct AblationRow {
 /// Trains and evaluates every architecture of `config` on `device`; writes
 /// `out/ablation.md` and returns the rows. `on_event` sees each run's training events.
 pub fn run_ablation(config: &AblationConfig, device: &Device, on_event: &mut dyn FnMut(Arch, Event) -> ControlFlow<()>) -> Result<Vec<AblationRow>> {
+    if let Some(w) = &config.base.init_weights {
+        return Err(TrainError::Invalid { path: w.clone(), what: "init_weights: an ablation trains every architecture from scratch at the same budget; remove the key".into() });
+    }
     std::fs::create_dir_all(&config.out).map_err(io_err("create", &config.out))?;
     let mut rows = Vec::new();
     for &arch in &config.archs {
@@ -110,7 +113,7 @@ pub fn run_ablation(config: &AblationConfig, device: &Device, on_event: &mut dyn
             out: run_root.join("eval"),
             workers: config.base.workers,
             flow_match: Default::default(),
-            gt_flow: false,
+            flow_source: Default::default(),
         };
         let output = run_eval(&request, device, &mut |_, _, _| {})?;
         rows.push(AblationRow { arch, summary: output.summary });

@@ -184,10 +184,24 @@ pub fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
     std::fs::rename(&tmp, path).map_err(io_err("write", path))
 }
 
+/// The network an architecture trains: runs of one family share their weights' layout
+/// (EVLoc and the oracle; LEAR and CFF-only).
+fn network_family(arch: crate::config::Arch) -> &'static str {
+    use crate::config::Arch;
+    match arch {
+        Arch::Evloc | Arch::Oracle => "evloc",
+        Arch::Lear | Arch::Cff => lear_net::LEAR_ARCH,
+        Arch::DirectMask => "direct-mask",
+    }
+}
+
 /// Loads the weights `path` names (a `lear import` / `lear export` model file or model folder,
-/// or a checkpoint or run folder of the same `arch` and `net`) into `model`, a network built
-/// for `config`: the starting point of [`TrainConfig::init_weights`].
+/// or a checkpoint or run folder of the same network and widths) into `model`, a network built
+/// for `config`: the starting point of [`TrainConfig::init_weights`]. Errors name `path` and
+/// the key.
 pub fn load_initial_weights<M: FlowNet>(model: M, config: &TrainConfig, path: &Path) -> Result<M> {
+    let bad = |what: String| TrainError::Invalid { path: path.to_path_buf(), what: format!("init_weights: {what}") };
+    let family = network_family(config.arch);
     let file = if path.is_file() {
         Some(path.to_path_buf())
     } else if path.join("model.toml").is_file() {
@@ -196,27 +210,24 @@ pub fn load_initial_weights<M: FlowNet>(model: M, config: &TrainConfig, path: &P
         None
     };
     if let Some(file) = file {
-        let (arch, _) = lear_net::weights::read_header(&file)?;
-        let expected = match config.arch {
-            crate::config::Arch::Evloc | crate::config::Arch::Oracle => "evloc",
-            crate::config::Arch::Lear | crate::config::Arch::Cff => lear_net::LEAR_ARCH,
-            crate::config::Arch::DirectMask => "(none: start a direct-mask run from a direct-mask checkpoint)",
-        };
-        if arch != expected {
-            return Err(TrainError::Field { path: file, field: "init_weights".into(), what: format!("holds a `{arch}` model; this run trains `{}`", config.arch) });
+        let (arch, _) = lear_net::weights::read_header(&file).map_err(|e| bad(e.to_string()))?;
+        if arch != family {
+            return Err(bad(format!("{} holds a `{arch}` model; this run trains `{}`", file.display(), config.arch)));
         }
-        return lear_net::weights::load_into(model, &file)
-            .map_err(|e| TrainError::Field { path: file.clone(), field: "init_weights".into(), what: format!("does not fit a `{}` network of widths `{:?}`: {e}", config.arch, config.net) });
+        return lear_net::weights::load_into(model, &file).map_err(|e| bad(format!("{} does not fit a `{}` network of widths `{:?}`: {e}", file.display(), config.arch, config.net)));
     }
-    let dir = crate::train::resolve_checkpoint(path)?;
-    let saved = read_checkpoint_config(&dir)?;
-    if (saved.arch, saved.net) != (config.arch, config.net) {
-        return Err(TrainError::Field {
-            path: dir.join("config.toml"),
-            field: "init_weights".into(),
-            what: format!("a `{}` network of widths `{:?}`; this run trains `{}` of widths `{:?}`", saved.arch, saved.net, config.arch, config.net),
-        });
+    let dir = crate::train::resolve_checkpoint(path).map_err(|e| bad(e.to_string()))?;
+    let saved = read_checkpoint_config(&dir).map_err(|e| bad(e.to_string()))?;
+    if (network_family(saved.arch), saved.net) != (family, config.net) {
+        return Err(bad(format!(
+            "{} is a `{}` network of widths `{:?}`; this run trains `{}` of widths `{:?}`",
+            dir.display(),
+            saved.arch,
+            saved.net,
+            config.arch,
+            config.net
+        )));
     }
     let file = dir.join("model.bpk");
-    model.try_load_file(&file).map_err(|e| TrainError::Record { path: file, what: format!("model weights: {e}") })
+    model.try_load_file(&file).map_err(|e| bad(format!("{}: model weights: {e}", file.display())))
 }

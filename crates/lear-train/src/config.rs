@@ -387,8 +387,15 @@ impl TrainConfig {
         if !(p.max_r_deg.is_finite() && p.max_r_deg >= 0.0 && p.max_t.is_finite() && p.max_t >= 0.0) {
             return bad("perturbation", format!("max_r_deg {} and max_t {} must be ≥ 0", p.max_r_deg, p.max_t));
         }
-        if p.ramp_steps > 0 && !(p.start_r_deg.is_finite() && p.start_r_deg >= 0.0 && p.start_t.is_finite() && p.start_t >= 0.0) {
-            return bad("perturbation", format!("start_r_deg {} and start_t {} must be ≥ 0", p.start_r_deg, p.start_t));
+        if p.ramp_steps > 0 {
+            for (field, v) in [("perturbation.start_r_deg", p.start_r_deg), ("perturbation.start_t", p.start_t)] {
+                if !(v.is_finite() && v >= 0.0) {
+                    return bad(field, format!("{v} must be ≥ 0"));
+                }
+            }
+            if p.ramp_steps > self.steps {
+                return bad("perturbation.ramp_steps", format!("{} exceeds steps = {}: the range would never reach max_r_deg / max_t", p.ramp_steps, self.steps));
+            }
         }
         let a = &self.augment;
         if !(0.0..=1.0).contains(&a.mirror_probability) || !(a.max_roll_deg.is_finite() && a.max_roll_deg >= 0.0) {
@@ -441,7 +448,9 @@ mod tests {
         assert_eq!(ramped.perturbation.ramp().map(|r| (r.steps, r.start.max_r_deg, r.start.max_t)), Some((10, 1.0, 0.1)));
         assert_eq!(TrainConfig::default().perturbation.ramp(), None, "the official fixed range by default");
         let e = TrainConfig { perturbation: PerturbationConfig { start_t: -0.1, ..ramped.perturbation }, ..c.clone() }.validate(Path::new("r.toml")).unwrap_err().to_string();
-        assert!(e.contains("start_t"), "{e}");
+        assert!(e.contains("perturbation.start_t"), "{e}");
+        let e = TrainConfig { steps: 5, perturbation: ramped.perturbation, ..c.clone() }.validate(Path::new("r.toml")).unwrap_err().to_string();
+        assert!(e.contains("perturbation.ramp_steps"), "{e}");
         assert_eq!("direct-mask".parse::<Arch>().unwrap(), Arch::DirectMask);
         assert!("raft".parse::<Arch>().unwrap_err().contains("expected"));
     }

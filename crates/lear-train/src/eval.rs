@@ -34,16 +34,36 @@ pub struct EvalOptions {
     pub keep_iterations_of: Vec<usize>,
     /// How Flow2Pose turns the flow into observations (official truncation or sub-pixel).
     pub flow_match: FlowMatchMode,
-    /// Use the ground-truth flow instead of the network's (Flow2Pose's upper bound): the
-    /// network is not run, and only the pixels with a GT flow are matched (elsewhere the GT
-    /// says nothing, and a zero flow there would be a false match).
-    pub gt_flow: bool,
+    /// Whose flow Flow2Pose reads.
+    pub flow_source: FlowSource,
+}
+
+/// Whose flow Flow2Pose reads in an evaluation.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum FlowSource {
+    /// The network's final flow.
+    #[default]
+    Network,
+    /// The sample's ground-truth flow (§4.5), Flow2Pose's upper bound: the network is not run,
+    /// and only the pixels with a GT flow are matched (elsewhere the GT says nothing, and a zero
+    /// flow there would be a false match).
+    GroundTruth,
+}
+
+impl FlowSource {
+    /// `network` or `ground truth` (files, tables).
+    pub fn name(self) -> &'static str {
+        match self {
+            FlowSource::Network => "network",
+            FlowSource::GroundTruth => "ground truth",
+        }
+    }
 }
 
 impl EvalOptions {
     /// The official test settings with `iters` iterations.
     pub fn new(iters: usize, max_depth_m: f64) -> Self {
-        EvalOptions { iters, max_depth_m, pnp: PnpOptions::lear_exact(), keep_iterations_of: Vec::new(), flow_match: FlowMatchMode::default(), gt_flow: false }
+        EvalOptions { iters, max_depth_m, pnp: PnpOptions::lear_exact(), keep_iterations_of: Vec::new(), flow_match: FlowMatchMode::default(), flow_source: FlowSource::Network }
     }
 }
 
@@ -151,7 +171,9 @@ pub type InferFn<'a> = dyn Fn(Tensor<4>, Tensor<4>, usize, bool) -> std::result:
 /// Refines one sample and measures everything [`FrameResult`] holds; `keep` keeps its
 /// per-iteration outputs. The pose errors come from the sample's perturbation (the true
 /// correction). A sample without GT flow gets a NaN EPE and still goes through Flow2Pose; one
-/// with GT flow but no non-zero GT pixel is flagged, as the official test skips it.
+/// with GT flow but no non-zero GT pixel is flagged, as the official test skips it. With
+/// [`FlowSource::GroundTruth`] the network is not run (its times are NaN) and Flow2Pose reads
+/// the GT flow on the GT pixels.
 pub fn evaluate_sample(
     infer: &InferFn<'_>,
     arch: Arch,
@@ -164,17 +186,25 @@ pub fn evaluate_sample(
     let batch = make_batch(std::slice::from_ref(sample), arch, f32::INFINITY, device)?;
     let [h, w] = batch.size;
     let read = |t: burn::tensor::Tensor<4>| t.into_data().try_into_vec_as::<f32>().map_err(|e| bad(format!("reading the flow: {e:?}")));
-    let (inference, flow) = if options.gt_flow {
-        let gt = sample.gt.as_ref().ok_or_else(|| bad("the ground-truth flow was asked for, but the sample has no GT".into()))?;
-        let mut flow: Vec<f32> = gt.flow.data.iter().map(|g| g[0]).collect();
-        flow.extend(gt.flow.data.iter().map(|g| g[1]));
-        let tensor = Tensor::<4>::from_data(burn::tensor::TensorData::new(flow.clone(), [1, 2, h, w]), device);
-        let inference = Inference { flow: tensor.clone(), flows: if keep { vec![tensor] } else { Vec::new() }, edges: Vec::new(), encode_ms: 0.0, iterate_ms: 0.0 };
-        (inference, flow)
-    } else {
-        let inference = infer(batch.depth.clone(), batch.event.clone(), options.iters, keep)?;
-        let flow = read(inference.flow.clone())?;
-        (inference, flow)
+    // (final flow, every iteration's flow and edge map when kept, encode and iterate ms)
+    let (flow, kept_flows, kept_edges, encode_ms, iterate_ms) = match options.flow_source {
+        FlowSource::GroundTruth => {
+            let gt = sample.gt.as_ref().ok_or_else(|| bad("the ground-truth flow was asked for, but the sample has no GT".into()))?;
+            let mut flow: Vec<f32> = gt.flow.data.iter().map(|g| g[0]).collect();
+            flow.extend(gt.flow.data.iter().map(|g| g[1]));
+            let kept = if keep { vec![flow.clone()] } else { Vec::new() };
+            (flow, kept, Vec::new(), f64::NAN, f64::NAN)
+        }
+        FlowSource::Network => {
+            let inference = infer(batch.depth.clone(), batch.event.clone(), options.iters, keep)?;
+            let flow = read(inference.flow)?;
+            let (flows, edges) = if keep {
+                (inference.flows.into_iter().map(read).collect::<Result<Vec<_>>>()?, inference.edges.into_iter().map(read).collect::<Result<Vec<_>>>()?)
+            } else {
+                (Vec::new(), Vec::new())
+            };
+            (flow, flows, edges, inference.encode_ms, inference.iterate_ms)
+        }
     };
 
     // EPE and F1 over the pixels with a non-zero (integer) GT flow (§9).
@@ -206,7 +236,7 @@ pub fn evaluate_sample(
         failure = Some("no GT flow pixel (NaN EPE)".to_string());
     } else {
         let gt_masked_depth: Vec<f32>;
-        let depth = if options.gt_flow {
+        let depth = if options.flow_source == FlowSource::GroundTruth {
             gt_masked_depth = batch.depth_values.iter().zip(gt_flow_data).map(|(&d, g)| if g[0] != 0.0 || g[1] != 0.0 { d } else { 0.0 }).collect();
             &gt_masked_depth
         } else {
@@ -244,8 +274,7 @@ pub fn evaluate_sample(
     }
     let pnp_ms = t_pnp.elapsed().as_secs_f64() * 1e3;
     let iterations = if keep {
-        let flows = inference.flows.into_iter().map(read).collect::<Result<Vec<_>>>()?;
-        let edges = inference.edges.into_iter().map(read).collect::<Result<Vec<_>>>()?;
+        let (flows, edges) = (kept_flows, kept_edges);
         let mut gt_flow: Vec<f32> = gt_flow_data.iter().map(|g| g[0]).collect();
         gt_flow.extend(gt_flow_data.iter().map(|g| g[1]));
         Some(FrameIterations { position: 0, sequence: sample.sequence.clone(), index: sample.index, size: [h, w], flows, edges, gt_flow, depth: batch.depth_values.clone() })
@@ -265,8 +294,8 @@ pub fn evaluate_sample(
             failure,
             initial,
             refined,
-            encode_ms: inference.encode_ms,
-            iterate_ms: inference.iterate_ms,
+            encode_ms,
+            iterate_ms,
             pnp_ms,
             pose_score,
             cam_from_cam0: sample.cam_from_cam0,

@@ -11,7 +11,7 @@ use lear_net::{BackboneEdge, BackboneEdgeFF, BackboneEvent};
 use crate::checkpoint::{load_checkpoint_model, read_checkpoint_config};
 use crate::config::{Arch, TrainConfig};
 use crate::error::{Result, TrainError};
-use crate::eval::{EvalOptions, FrameIterations, FrameResult, Summary, evaluate, summarise};
+use crate::eval::{EvalOptions, FlowSource, FrameIterations, FrameResult, Summary, evaluate, summarise};
 use crate::model::FlowNet;
 use crate::report::{SummaryFile, peak_rss_mib, per_sequence, table, write_frames_csv, write_summary_json};
 use crate::train::{open_dataset, resolve_checkpoint};
@@ -44,9 +44,8 @@ pub struct EvalRequest {
     pub workers: usize,
     /// Flow2Pose's matching.
     pub flow_match: lear_pnp::FlowMatchMode,
-    /// Evaluate Flow2Pose on the ground-truth flow instead of the network's (the upper bound;
-    /// see [`EvalOptions::gt_flow`]).
-    pub gt_flow: bool,
+    /// Whose flow Flow2Pose reads (the ground truth: its upper bound, no network).
+    pub flow_source: FlowSource,
 }
 
 /// What an evaluation produced.
@@ -142,7 +141,7 @@ fn run_with<M: FlowNet>(
     let iters = request.iters.unwrap_or(config.test_iters);
     let mut options = EvalOptions::new(iters, f64::from(config.max_depth_m));
     options.flow_match = request.flow_match;
-    options.gt_flow = request.gt_flow;
+    options.flow_source = request.flow_source;
     let n = frames.len();
     options.keep_iterations_of = (0..request.figure_frames.min(n)).map(|k| k * n / request.figure_frames.min(n).max(1)).collect();
     let mut done = 0;
@@ -152,7 +151,11 @@ fn run_with<M: FlowNet>(
     })?;
     let summary = summarise(&results);
     let sequences = per_sequence(&results);
-    let table = table(config.arch.name(), &sequences, &summary);
+    let label = match request.flow_source {
+        FlowSource::Network => format!("{}, Flow2Pose {}", config.arch.name(), request.flow_match),
+        FlowSource::GroundTruth => format!("ground-truth flow, Flow2Pose {}", request.flow_match),
+    };
+    let table = table(&label, &sequences, &summary);
 
     let out = &request.out;
     std::fs::create_dir_all(out).map_err(crate::error::io_err("create", out))?;
@@ -170,7 +173,7 @@ fn run_with<M: FlowNet>(
             split: format!("{:?}", request.split).to_lowercase(),
             iters,
             flow2pose: request.flow_match.name().into(),
-            flow: if request.gt_flow { "ground truth" } else { "network" }.into(),
+            flow: request.flow_source.name().into(),
             peak_rss_mib: peak_rss_mib(),
             sequences: sequences.clone(),
         },

@@ -51,6 +51,6 @@ pub mod train;
 
 pub use config::{Arch, EdgeLossKind, NetSize, TrainConfig};
 pub use error::TrainError;
-pub use eval::{EvalOptions, FrameIterations, FrameResult, Summary, evaluate, evaluate_sample, summarise};
+pub use eval::{EvalOptions, FlowSource, FrameIterations, FrameResult, Summary, evaluate, evaluate_sample, summarise};
 pub use model::FlowNet;
 pub use train::{Event, StepStats, TrainOutcome, train};

@@ -133,11 +133,12 @@ pub fn per_sequence(frames: &[FrameResult]) -> Vec<(String, Summary)> {
 }
 
 /// The table in the layout of the paper's Table I (median errors; mean beside them as in its
-/// Table II), one row per sequence and one over all frames, as Markdown.
-pub fn table(arch: &str, sequences: &[(String, Summary)], all: &Summary) -> String {
+/// Table II), one row per sequence and one over all frames, as Markdown, under the heading
+/// `label` (what was evaluated: the network and Flow2Pose's mode).
+pub fn table(label: &str, sequences: &[(String, Summary)], all: &Summary) -> String {
     let f = |v: f64, p: usize| if v.is_finite() { format!("{v:.p$}") } else { "–".into() };
     let mut out = String::new();
-    let _ = writeln!(out, "{arch}: median (mean) errors; t = ‖t̂ − T_s‖, official t = the code's biased metric (lear-reference §9)\n");
+    let _ = writeln!(out, "{label}: median (mean) errors; t = ‖t̂ − T_s‖, official t = the code's biased metric (lear-reference §9)\n");
     let _ = writeln!(out, "| sequence | frames | failed | initial t (cm) / R (°) | t (cm) / R (°) | mean t / R | official t (cm) | EPE (px) | F1 (%) |");
     let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|");
     let row = |out: &mut String, name: &str, s: &Summary| {

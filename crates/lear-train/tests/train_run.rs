@@ -13,7 +13,7 @@ use lear_data::{Camera, Draw, EventFrameOptions, Loader, LoaderConfig, M3edFiles
 use lear_net::BackboneEvent;
 use lear_sim::{LidarConfig, M3edWriter, SimConfig, preset, simulate};
 use lear_train::checkpoint::RunDir;
-use lear_train::config::{Arch, NetSize, OptimizerConfig};
+use lear_train::config::{Arch, NetSize, OptimizerConfig, PerturbationConfig};
 use lear_train::eval_run::{EvalRequest, run_eval};
 use lear_train::train::{Trainer, open_dataset};
 use lear_train::{Event, TrainConfig, train};
@@ -126,7 +126,9 @@ fn a_stopped_and_resumed_run_equals_an_uninterrupted_one_and_evaluates() {
     let _serial = serial();
     let root = tempfile::tempdir().unwrap();
     let (data, description) = dataset(root.path());
-    let config = TrainConfig { steps: 6, checkpoint_every: 2, val_every: 3, val_frames: 2, keep_checkpoints: 5, ..tiny_config(&data, &description) };
+    // With a perturbation ramp over the first four steps: a resumed run draws the same ranges.
+    let ramp = PerturbationConfig { ramp_steps: 4, start_r_deg: 1.0, start_t: 0.1, ..PerturbationConfig::default() };
+    let config = TrainConfig { steps: 6, checkpoint_every: 2, val_every: 3, val_frames: 2, keep_checkpoints: 5, perturbation: ramp, ..tiny_config(&data, &description) };
     let device = Device::flex();
 
     let whole = RunDir::new(&root.path().join("whole"));
@@ -169,6 +171,7 @@ fn a_stopped_and_resumed_run_equals_an_uninterrupted_one_and_evaluates() {
         val_every: 1,
         init_weights: Some(whole.checkpoint(6)),
         optimizer: OptimizerConfig { lr: 1e-12, ..config.optimizer },
+        perturbation: PerturbationConfig::default(),
         ..config.clone()
     };
     let warm = RunDir::new(&root.path().join("warm"));
@@ -200,7 +203,7 @@ fn a_stopped_and_resumed_run_equals_an_uninterrupted_one_and_evaluates() {
         out: out.clone(),
         workers: 1,
         flow_match: Default::default(),
-        gt_flow: false,
+        flow_source: Default::default(),
     };
     let result = run_eval(&request, &device, &mut |_, _, _| {}).unwrap();
     let test_frames = open_dataset(&config).unwrap().test.len();
