@@ -208,14 +208,15 @@ pub fn subpixel_matches(input: &FlowPoseInput) -> Result<Vec<(Pixel, Pixel, Poin
     validate(input)?;
     let (h, w) = (input.height, input.width);
     let hw = h * w;
+    let observe = |src: usize| Point2::new((src % w) as f64 + f64::from(input.flow[src]), (src / w) as f64 + f64::from(input.flow[hw + src]));
     let mut winner = vec![usize::MAX; hw];
     for src in 0..hw {
         let d = input.depth[src];
         if d <= 0.0 {
             continue;
         }
-        let (x, y) = ((src % w) as f64 + f64::from(input.flow[src]), (src / w) as f64 + f64::from(input.flow[hw + src]));
-        let (tc, tr) = (x.floor(), y.floor());
+        let observed = observe(src);
+        let (tc, tr) = (observed.x.floor(), observed.y.floor());
         if tc < 0.0 || tr < 0.0 || tc >= w as f64 || tr >= h as f64 {
             continue;
         }
@@ -228,8 +229,7 @@ pub fn subpixel_matches(input: &FlowPoseInput) -> Result<Vec<(Pixel, Pixel, Poin
         .filter(|&t| winner[t] != usize::MAX)
         .map(|t| {
             let src = winner[t];
-            let observed = Point2::new((src % w) as f64 + f64::from(input.flow[src]), (src / w) as f64 + f64::from(input.flow[hw + src]));
-            ((src / w, src % w), (t / w, t % w), observed)
+            ((src / w, src % w), (t / w, t % w), observe(src))
         })
         .collect();
     matches.sort_unstable_by_key(|m| m.0);

@@ -190,8 +190,7 @@ pub fn evaluate_sample(
     let (flow, kept_flows, kept_edges, encode_ms, iterate_ms) = match options.flow_source {
         FlowSource::GroundTruth => {
             let gt = sample.gt.as_ref().ok_or_else(|| bad("the ground-truth flow was asked for, but the sample has no GT".into()))?;
-            let mut flow: Vec<f32> = gt.flow.data.iter().map(|g| g[0]).collect();
-            flow.extend(gt.flow.data.iter().map(|g| g[1]));
+            let flow = channel_first(&gt.flow.data);
             let kept = if keep { vec![flow.clone()] } else { Vec::new() };
             (flow, kept, Vec::new(), f64::NAN, f64::NAN)
         }
@@ -275,8 +274,7 @@ pub fn evaluate_sample(
     let pnp_ms = t_pnp.elapsed().as_secs_f64() * 1e3;
     let iterations = if keep {
         let (flows, edges) = (kept_flows, kept_edges);
-        let mut gt_flow: Vec<f32> = gt_flow_data.iter().map(|g| g[0]).collect();
-        gt_flow.extend(gt_flow_data.iter().map(|g| g[1]));
+        let gt_flow = channel_first(gt_flow_data);
         Some(FrameIterations { position: 0, sequence: sample.sequence.clone(), index: sample.index, size: [h, w], flows, edges, gt_flow, depth: batch.depth_values.clone() })
     } else {
         None
@@ -304,6 +302,11 @@ pub fn evaluate_sample(
         },
         iterations,
     ))
+}
+
+/// A per-pixel (Δu, Δv) image as the network's channel-first layout: every Δu, then every Δv.
+fn channel_first(flow: &[[f32; 2]]) -> Vec<f32> {
+    flow.iter().map(|g| g[0]).chain(flow.iter().map(|g| g[1])).collect()
 }
 
 /// The numbers of a set of frames (`summary.json`).
