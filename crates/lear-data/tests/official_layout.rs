@@ -6,6 +6,10 @@ use lear_data::official::OfficialFrames;
 use lear_data::{Camera, EventFrameOptions, FrameSource, M3edFiles, M3edFrames, M3edSequence, MapRange, prepare};
 use lear_sim::{LidarConfig, M3edWriter, SimConfig, preset, simulate};
 
+#[path = "layouts/official.rs"]
+mod layout;
+use layout::{REPR, write_official_layout};
+
 #[test]
 fn official_layout_reads_as_the_same_frames() {
     let src = tempfile::tempdir().unwrap();
@@ -18,29 +22,8 @@ fn official_layout_reads_as_the_same_frames() {
 
     // Write the official layout: maps 0..N−2, event frames 0..N−3 (frame i ends at pose i + 1).
     let root = tempfile::tempdir().unwrap();
-    let repr = "ours_denoise_stc_trail_pre_100000_half";
-    let dir = root.path().join("sim_indoor_2");
-    std::fs::create_dir_all(dir.join("local_maps")).unwrap();
-    std::fs::create_dir_all(dir.join(format!("event_frames_{repr}/left"))).unwrap();
-    std::fs::copy(&m3ed.sequence.files.pose_gt, dir.join("sim_indoor_2_pose_gt.h5")).unwrap();
-    let n_poses = m3ed.len();
-    for n in 1..n_poses - 1 {
-        let points = m3ed.local_map(n);
-        let mut pc = vec![half::f16::ZERO; 4 * points.len()];
-        for (k, p) in points.iter().enumerate() {
-            for c in 0..3 {
-                pc[c * points.len() + k] = half::f16::from_f32(p[c]);
-            }
-            pc[3 * points.len() + k] = half::f16::ONE;
-        }
-        let f = lear_h5::H5File::create(dir.join(format!("local_maps/point_cloud_{n:05}.h5"))).unwrap();
-        f.write_nd("/PC", &[4, points.len()], &pc, &lear_h5::DatasetOptions::chunked(4, lear_h5::Compression::Lzf)).unwrap();
-        f.close().unwrap();
-    }
-    for i in 0..n_poses - 2 {
-        let (frame, _) = m3ed.frame(i + 1).unwrap();
-        lear_events::text_io::write_frame_npy(&dir.join(format!("event_frames_{repr}/left/event_frame_{i:05}.npy")), &frame.event_frame).unwrap();
-    }
+    write_official_layout(&m3ed, root.path(), "sim_indoor_2", REPR);
+    let (repr, dir, n_poses) = (REPR, root.path().join("sim_indoor_2"), m3ed.len());
 
     let official = OfficialFrames::open(root.path(), "sim_indoor_2", repr, Camera::Left, m3ed.camera(), nalgebra::Isometry3::identity()).unwrap();
     assert_eq!(official.frame_indices(), (1..n_poses - 1).collect::<Vec<_>>());
