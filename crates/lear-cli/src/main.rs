@@ -3,6 +3,10 @@
 //!
 //! One module per subcommand. Each module owns its `Args` structs and a `run` function.
 
+// The `Args` fields' doc comments are clap's `--help` text, written for a terminal
+// (`[default: sim_<preset>_<seed>]`), not rustdoc Markdown.
+#![allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
+
 use std::io::IsTerminal;
 
 use anyhow::Context;

@@ -15,12 +15,42 @@
 //! - [`sample`]: [`Sample`], a frame plus an initial pose: the cropped inputs and GT (§4).
 //! - [`augment`]: the mirror and roll augmentation (§7.2).
 //! - [`prepared`]: the prepared-dataset format, one HDF5 file per sequence and camera.
-//! - [`prepare`]: `lear prepare`'s parallel, resumable work on a sequence.
+//! - [`prepare`](mod@prepare): `lear prepare`'s parallel, resumable work on a sequence.
 //! - [`description`]: the TOML dataset description (sequences, margins, splits).
 //! - [`dataset`]: a prepared dataset opened under its description: the train, val, test frames.
 //! - [`loader`]: batches built by background threads, reproducibly seeded.
 //! - [`init_poses`]: new test init-pose CSVs the official way (§5).
 //! - [`error`]: [`DataError`], naming the file, the field and the frame.
+//!
+//! A simulated sequence in the M3ED layout, its frame at GT pose 2 and a training sample seen
+//! from a perturbed initial pose:
+//!
+//! ```
+//! use lear_data::{Camera, EventFrameOptions, M3edFiles, M3edFrames, M3edSequence, MapRange};
+//! use lear_data::{SampleOptions, Targets, build_sample};
+//! use lear_depth::CropWindow;
+//! use lear_geom::Perturbation;
+//! use lear_sim::{LidarConfig, M3edWriter, SimConfig, preset, simulate};
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let dir = tempfile::tempdir()?;
+//! let lidar = LidarConfig { beams: 16, columns: 128, ..LidarConfig::default() };
+//! let config = SimConfig { seconds: 0.3, width: 128, height: 96, lidar, ..SimConfig::default() };
+//! let mut writer = M3edWriter::create(dir.path(), "sim_indoor_1", "lear-data example")?;
+//! let sequence = simulate(&preset("indoor", 1)?, &config, &mut writer, &mut |_| {})?;
+//! writer.finish(&sequence)?;
+//! // Frame 2: the local map at the GT pose and the 100 ms event frame, at half resolution (64×48).
+//! let sequence = M3edSequence::open(M3edFiles::in_dir(dir.path())?, Camera::Left)?;
+//! let frames = M3edFrames::new(sequence, MapRange::Indoor, EventFrameOptions::default());
+//! let (frame, _stats) = frames.frame(2)?;
+//! // Its sample for H_s = 10 cm along x, centre-cropped to 48×32, with the GT flow.
+//! let h_s = Perturbation { tx: 0.1, ..Perturbation::IDENTITY };
+//! let crop = CropWindow::centre_test(frame.camera.width, frame.camera.height, 48, 32)?;
+//! let options = SampleOptions { crop_width: 48, crop_height: 32, ..SampleOptions::default() };
+//! let sample = build_sample(&frame, &h_s, crop, &options, Targets::Training)?;
+//! assert_eq!((sample.depth_input.width, sample.event_input.height), (48, 32));
+//! assert!(sample.gt.is_some_and(|gt| gt.flow_owners > 0));
+//! # Ok(()) }
+//! ```
 #![warn(missing_docs)]
 
 pub mod augment;

@@ -120,7 +120,7 @@ pub struct CameraCalib {
 pub struct PoseGt {
     /// `/ts`, µs.
     pub ts_us: Vec<i64>,
-    /// `/ts_map_prophesee_left`: index of the first left event with t ≥ ts[n].
+    /// `/ts_map_prophesee_left`: index of the first left event with t ≥ `ts[n]`.
     pub ts_event_index: Vec<u64>,
     /// `/Ln_T_L0`: the map (L0) into the LiDAR at pose n.
     pub lidar_from_map: Vec<Isometry3<f64>>,

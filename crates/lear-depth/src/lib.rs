@@ -17,6 +17,30 @@
 //! - [`edges`]: the GT edge mask I_ED (§4.6) and the oracle masked depth (§4.7).
 //! - `opencv_filters` (crate-private): OpenCV-equivalent float32 morphology, median and
 //!   bilateral filters used by `densify` (§4.6).
+//!
+//! A point map seen through the event camera: its z-buffered, occlusion-filtered depth image
+//! and the GT flow of a perturbed initial view:
+//!
+//! ```
+//! use lear_depth::{OcclusionParams, gt_flow, render_view};
+//! use lear_geom::PinholeCamera;
+//! use nalgebra::{Isometry3, Point3};
+//!
+//! // fx = fy = 100 px, principal point (32, 24), 64×48; a wall 10 m ahead, a point every 2nd pixel.
+//! let camera = PinholeCamera::new(100.0, 100.0, 32.0, 24.0, 64, 48);
+//! let points_gt: Vec<Point3<f32>> = (0..48).step_by(2)
+//!     .flat_map(|row| (0..64).step_by(2).map(move |col| (row, col)))
+//!     .map(|(row, col)| camera.backproject_continuous(col as f64 + 0.5, row as f64 + 0.5, 10.0).cast())
+//!     .collect();
+//! let occlusion = OcclusionParams::default(); // r = 5, τ = 3.0
+//! let view = render_view(&camera, &Isometry3::identity(), &points_gt, Some(&occlusion));
+//! assert_eq!(view.depth[(24, 32)], 10.0);
+//! // X_init = H_s⁻¹·X_gt shifted 0.3 m in x: pixels move fx·tx/Z = 3 px, the GT flow is -3 px.
+//! let init_from_gt = Isometry3::translation(0.3, 0.0, 0.0);
+//! let gt = gt_flow(&camera, &points_gt, &init_from_gt, &occlusion);
+//! assert_eq!(gt.owners, gt.common_points); // a single wall hides nothing
+//! assert_eq!(gt.flow[(24, 35)], [-3.0, 0.0]);
+//! ```
 #![warn(missing_docs)]
 pub mod crop;
 pub mod densify;

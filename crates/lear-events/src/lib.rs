@@ -2,7 +2,7 @@
 //! (lear-reference.md §6; data-formats.md §1.2, §2.2, §4).
 //!
 //! Module map:
-//! - [`array`]: [`Events`] (struct of arrays: t µs, x, y, p) and [`EventsRef`] views, half resolution.
+//! - [`array`](mod@array): [`Events`] (struct of arrays: t µs, x, y, p) and [`EventsRef`] views, half resolution.
 //! - [`window`]: time windows by binary search, via `ms_map_idx`/`ms_to_idx`, and the official
 //!   window rule of §6.2 (with its `idx_cur` quirk as an option).
 //! - [`stc`], [`trail`]: the Spatio-Temporal Contrast and Trail filters of data-formats.md
@@ -16,6 +16,30 @@
 //! - [`synthetic`]: a seeded stream of edge bursts and noise for benchmarks.
 //! - [`throughput`]: the timings behind `lear bench events`.
 //! - [`error`]: [`EventsError`], naming the file and field.
+//!
+//! LEAR's event frame of a short burst on the EVK4 sensor: the STC + Trail chain, half
+//! resolution, the deblurred time surface:
+//!
+//! ```
+//! use lear_events::{Events, FilterChain, half_resolution, half_size, time_surface};
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! // (t µs, x, y, p) at one pixel of the 1280×720 sensor: three ON events, then two OFF.
+//! let events: Events = [(0, 1), (100, 1), (200, 1), (300, 0), (400, 0)]
+//!     .into_iter()
+//!     .map(|(t_us, p)| (t_us, 640, 360, p))
+//!     .collect();
+//! // STC (cut-trail) keeps the second event of each polarity run; Trail passes both (§6.3).
+//! let mut chain = FilterChain::lear(1280, 720, 10_000)?;
+//! let kept = chain.filter(events.as_ref()).map_err(|problem| problem.to_string())?;
+//! assert_eq!(kept.t, [100, 400]);
+//! assert_eq!(kept.p, [1, 0]);
+//! // The 2×360×640 deblurred time surface (§6.4): µs since the first kept event, channel 1 = OFF.
+//! let (width, height) = half_size(1280, 720);
+//! let frame = time_surface::deblurred(half_resolution(kept.as_ref()).as_ref(), width as usize, height as usize);
+//! assert_eq!((frame.channels, frame.height, frame.width), (2, 360, 640));
+//! assert_eq!(frame.at(1, 180, 320), 300.0);
+//! # Ok(()) }
+//! ```
 #![warn(missing_docs)]
 
 pub mod array;

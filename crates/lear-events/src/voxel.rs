@@ -17,7 +17,7 @@ use crate::prefetch::prefetch;
 /// pixel: one cache line per event instead of one in each of two planes), loaded from the planes
 /// when the run starts and stored back when it ends. Every sum still adds its events in stream
 /// order, so the result is bit-identical to adding straight into the planes; that is what the
-/// rest of an unsorted stream does once it has switched runs [`MAX_RUNS`] times.
+/// rest of an unsorted stream does once it has switched runs `MAX_RUNS` times.
 pub fn voxel_grid(
     events: EventsRef<'_>,
     width: usize,

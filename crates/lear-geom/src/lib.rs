@@ -8,6 +8,28 @@
 //! - [`perturbation`]: the seeded sampler of H_s (§5.1).
 //! - [`init_pose_csv`]: the `id,tx,ty,tz,rx,ry,rz` test CSVs (§5.2).
 //! - [`pose_error`]: the correct pose errors and the legacy `err_Pose` side by side (§9).
+//!
+//! A seeded perturbation H_s of a ground-truth pose, a correction estimated 1 cm off, and its
+//! errors both ways:
+//!
+//! ```
+//! use lear_geom::{Perturbation, PerturbationRange, pose_errors};
+//! use nalgebra::{Isometry3, Translation3};
+//! use rand::SeedableRng;
+//!
+//! // H_s drawn as the official loader does: up to 5° per axis, 0.5 m in x, y and 0.1 m in z.
+//! let h_s = Perturbation::sample(&PerturbationRange::default(), &mut rand_pcg::Pcg64::seed_from_u64(7));
+//! assert!(h_s.rz.abs().to_degrees() <= 5.0 && h_s.tz.abs() <= 0.1);
+//! // The initial pose T_init = T_gt·H_s; a correction P 1 cm off in x; the refined T_init·P⁻¹.
+//! let t_gt = Isometry3::translation(1.0, 2.0, 0.5);
+//! let t_init = t_gt * h_s.gt_from_init();
+//! let p = Translation3::new(0.01, 0.0, 0.0) * h_s.gt_from_init();
+//! let t_est = t_init * p.inverse();
+//! let errors = pose_errors(&p, &h_s.gt_from_init());
+//! assert!((errors.translation_cm - 1.0).abs() < 1e-9 && errors.rotation_deg < 1e-6);
+//! let centre_cm = 100.0 * (t_est.translation.vector - t_gt.translation.vector).norm();
+//! assert!((centre_cm - errors.camera_centre_cm).abs() < 1e-9);
+//! ```
 #![warn(missing_docs)]
 
 pub mod camera;

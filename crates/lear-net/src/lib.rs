@@ -32,6 +32,25 @@
 //!   (convex upsampling), all on `flex_tensor`'s plain-tensor helpers, [`conv::forward_relu`] (ReLU on each output tile); [`norm_act`] (norm + ReLU, residual + ReLU in one pass).
 //! - LibTorch (`tch` feature): `tch_conv` (convolution + in-place ReLU), `tch_lookup` (native grid sampling, as the official code),
 //!   `tch_gru` (in-place gate arithmetic), on `tch_tensor`'s helpers; [`norm_act`] (LibTorch's fused norm kernels).
+//!
+//! The tiny EVLoc on the Flex CPU backend, one inference pass on a 64×48 depth input and event
+//! frame:
+//!
+//! ```
+//! use burn::tensor::{Device, Tensor};
+//! use lear_net::{BackboneEvent, NetConfig};
+//! # fn main() -> Result<(), lear_net::NetError> {
+//! let device = Device::flex();
+//! let model = BackboneEvent::new(&NetConfig::tiny(), &device)?; // random initial weights
+//! // Depth input [B, 1, H, W] (Z / max depth) and event frame [B, 2, H, W] (ON, OFF), in [0, 1].
+//! let depth = Tensor::<4>::zeros([1, 1, 48, 64], &device);
+//! let event = Tensor::<4>::zeros([1, 2, 48, 64], &device);
+//! // 24 update iterations, as at test time; keep only the last flow.
+//! let output = model.forward(depth, event, 24, false)?;
+//! assert_eq!(output.flow_up.dims(), [1, 2, 48, 64]); // (Δu, Δv) per depth pixel, px
+//! assert_eq!(output.flow8.dims(), [1, 2, 6, 8]); // the 1/8-resolution flow
+//! # Ok(()) }
+//! ```
 #![warn(missing_docs)]
 // The backend fast paths return `Err(input)` to hand the untouched input tensor back to the
 // generic path; boxing it would cost an allocation on every call of the hot path.

@@ -15,6 +15,32 @@
 //! - [`m3ed_writer`]: the `<seq>_data.h5`, `<seq>_pose_gt.h5`, `<seq>_global.pcd` files (§1).
 //! - [`preview`]: the preview PNG: frame, event image, bird's-eye map with the trajectory.
 //! - [`presets`]: the `indoor`, `corridor`, `outdoor` and `forest` scenes, varied by seed.
+//!
+//! A fifth of a second of the `indoor` preset at 64×48 with a sparse LiDAR, its events counted
+//! (an [`M3edWriter`] would write them to the M3ED files instead):
+//!
+//! ```
+//! use lear_sim::{EventSink, LidarConfig, SimConfig, SimEvent, preset, simulate};
+//!
+//! struct Count(u64);
+//! impl EventSink for Count {
+//!     fn push(&mut self, events: &[SimEvent]) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+//!         self.0 += events.len() as u64;
+//!         Ok(())
+//!     }
+//! }
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let scene = preset("indoor", 1)?;
+//! let lidar = LidarConfig { beams: 8, columns: 64, ..LidarConfig::default() };
+//! let config = SimConfig { seconds: 0.2, width: 64, height: 48, lidar, ..SimConfig::default() };
+//! let mut events = Count(0);
+//! let sequence = simulate(&scene, &config, &mut events, &mut |_fraction| {})?;
+//! assert_eq!(sequence.ts_us, [0, 100_000, 200_000]); // GT poses at 10 Hz
+//! assert_eq!(sequence.cam_from_cam0.len(), 3);
+//! assert!(events.0 > 0 && events.0 == sequence.event_count);
+//! assert!(!sequence.map.is_empty()); // the global map, frame L0
+//! # Ok(()) }
+//! ```
 #![warn(missing_docs)]
 
 pub mod esim;

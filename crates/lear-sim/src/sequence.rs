@@ -129,7 +129,7 @@ pub struct Sequence {
     pub trajectory: Trajectory,
     /// Ground-truth times, µs (10 Hz).
     pub ts_us: Vec<i64>,
-    /// Index of the first event with t ≥ ts[n] (M3ED `ts_map_prophesee_left`).
+    /// Index of the first event with t ≥ `ts[n]` (M3ED `ts_map_prophesee_left`).
     pub ts_event_index: Vec<u64>,
     /// `Ln_T_L0` per ground-truth time.
     pub lidar_from_map: Vec<Isometry3<f64>>,

@@ -29,6 +29,30 @@
 //! scheduler cannot end the warm-up at PyTorch's fractional step, so [`schedule`] is the closed
 //! form (equal to burn's where the step is whole). burn-train's `Learner` resumes only at epoch
 //! boundaries; [`train`](mod@train) explains the loop written instead.
+//!
+//! The official recipe's learning rates over a run, and the flow sequence loss of two
+//! predictions:
+//!
+//! ```
+//! use burn::tensor::{Device, Tensor};
+//! use lear_train::TrainConfig;
+//! use lear_train::loss::{FlowTargets, flow_sequence_loss};
+//! use lear_train::schedule::OneCycle;
+//!
+//! // 10 000 steps, OneCycle over T = 10 100: from 4e-5 / 25 up to 4e-5 at 5 % of T, then down.
+//! let config = TrainConfig::default();
+//! let schedule = OneCycle::new(&config.optimizer, config.steps);
+//! assert_eq!(schedule.lr(0), 4e-5 / 25.0);
+//! assert!((schedule.lr(504) - 4e-5).abs() < 1e-15 && schedule.lr(10_099) < 1e-9);
+//! // GT flow (1, 0) px on an 8×8 image; predictions 0 then exact: loss γ·EPE₁ + EPE₂ = 0.8.
+//! let device = Device::flex();
+//! let gt: Vec<f32> = [vec![1.0; 64], vec![0.0; 64]].concat();
+//! let targets = FlowTargets::new(gt, 1, 8, 8, config.loss.max_flow, &device);
+//! let preds = [Tensor::<4>::zeros([1, 2, 8, 8], &device), targets.flow.clone()];
+//! let (loss, epe) = flow_sequence_loss(&preds, &targets, config.loss.gamma);
+//! assert!((loss.into_scalar::<f32>() - 0.8).abs() < 1e-5);
+//! assert_eq!(epe.into_scalar::<f32>(), 0.0); // the last prediction's end-point error
+//! ```
 #![warn(missing_docs)]
 
 pub mod ablation;

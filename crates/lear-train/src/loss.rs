@@ -16,7 +16,7 @@ pub struct FlowTargets {
     pub flow: Tensor<4>,
     /// valid = m ∧ ‖g‖ < max_flow, as 0/1 [B, 1, H, W].
     pub valid: Tensor<4>,
-    /// Per sample, 1 / (Σ m + 1e-5), m = the non-zero-GT mask [B].
+    /// Per sample, 1 / (Σ m + 1e-5), m = the non-zero-GT mask, `[B]`.
     pub inv_count: Tensor<1>,
     /// Σ valid over the batch (the EPE metric's pixel count).
     pub valid_pixels: usize,
