@@ -133,6 +133,12 @@ pub(crate) fn format_general(v: f64) -> String {
     }
 }
 
+/// A position tick in metres: [`format_general`], with the rounding residue of a tick at the
+/// origin (a `-2.2e-16` from the axis' arithmetic) shown as 0; no trajectory needs micrometres.
+pub(crate) fn format_metres(v: f64) -> String {
+    format_general(if v.abs() < 1e-6 { 0.0 } else { v })
+}
+
 fn trim_zeros(s: String) -> String {
     if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.').to_string() } else { s }
 }
@@ -214,5 +220,7 @@ mod tests {
         assert_eq!(format_step(1_500_000.0), "1.5M");
         assert_eq!(format_general(3e-4), "3e-4");
         assert_eq!(format_general(0.25), "0.25");
+        assert_eq!(format_metres(-2.220446049250313e-16), "0");
+        assert_eq!(format_metres(-0.5), "-0.5");
     }
 }

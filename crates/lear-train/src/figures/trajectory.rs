@@ -9,7 +9,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use super::FigureError;
 use super::canvas::{Area, FONT, render_png};
 use super::error::draw_err;
-use super::ranges::{equal_aspect, finite_bounds, finite_runs, format_general, padded, plottable};
+use super::ranges::{equal_aspect, finite_bounds, finite_runs, format_metres, padded, plottable};
 
 /// Width of the trajectory figure in px.
 pub const TRAJECTORY_WIDTH: u32 = 1200;
@@ -110,8 +110,8 @@ fn draw_view(path: &Path, area: &Area<'_>, view: &View, gt: &[[f64; 3]], initial
         .axis_desc_style((FONT, 16))
         .label_style((FONT, 14))
         .max_light_lines(4)
-        .x_label_formatter(&|v| format_general(*v))
-        .y_label_formatter(&|v| format_general(*v))
+        .x_label_formatter(&|v| format_metres(*v))
+        .y_label_formatter(&|v| format_metres(*v))
         .light_line_style(RGBColor(238, 238, 238))
         .bold_line_style(RGBColor(215, 215, 215))
         .draw()
