@@ -18,6 +18,8 @@
 #   LEAR=BIN          the lear binary [default: target/release/lear]
 #   BACKEND=flex|tch  the training backend (tch: a `scripts/build-tch.sh build --release` binary)
 #   STEPS=N           stop this invocation at step N (the schedule stays that of the config)
+#   SIM_JOBS=N        simulations run at once [default: 1]
+#   WORKERS=N         loader threads of training [default: the config's]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 runs="${RUNS:-$HOME/lear-default-runs}"
@@ -34,12 +36,17 @@ train_sequences="indoor:1 indoor:2 indoor:3 indoor:4 indoor:5 indoor:6 indoor:7 
 test_sequences="indoor:901 indoor:902 corridor:901 forest:901"
 
 if has data; then
+    # SIM_JOBS simulations at once (each is parallel inside too; on many cores several at once
+    # keep them busy).
     for entry in $train_sequences $test_sequences; do
         preset="${entry%%:*}"; seed="${entry##*:}"; name="sim_${preset}_${seed}"
         if [ ! -f "$runs/sim/$name/${name}_pose_gt.h5" ]; then
-            "$lear" simulate --preset "$preset" --seed "$seed" --seconds 8 --width 640 --height 360 --out "$runs/sim/$name"
+            while [ "$(jobs -rp | wc -l)" -ge "${SIM_JOBS:-1}" ]; do wait -n; done
+            "$lear" simulate --preset "$preset" --seed "$seed" --seconds 8 --width 640 --height 360 --out "$runs/sim/$name" &
         fi
     done
+    # Each simulation's exit status: a failed one stops the stage.
+    for job in $(jobs -p); do wait "$job"; done
     "$lear" prepare m3ed "$runs/sim" --out "$runs/prepared" --range indoor
     "$lear" dataset info "$runs/prepared" --description "$configs/dataset.toml"
 fi
@@ -50,10 +57,11 @@ train() {
     shift
     local resume=()
     [ -f "$out/config.toml" ] && resume=(--resume)
-    local steps=()
+    local steps=() workers=()
     [ -n "${STEPS:-}" ] && steps=(--stop-at "$STEPS")
+    [ -n "${WORKERS:-}" ] && workers=(--workers "$WORKERS")
     "$lear" train --config "$configs/$name.toml" --data "$runs/prepared" --description "$configs/dataset.toml" \
-        --out "$out" --backend "$backend" "${resume[@]}" "${steps[@]}" "$@"
+        --out "$out" --backend "$backend" "${resume[@]}" "${steps[@]}" "${workers[@]}" "$@"
 }
 # finished CONFIG: its run has the checkpoint of its last step.
 finished() {
@@ -76,7 +84,7 @@ done
 if has eval; then
     for arch in lear evloc; do
         [ -d "$runs/$arch" ] || continue
-        "$lear" eval --checkpoint "$runs/$arch" --split test --seed 7 --out "$runs/$arch/eval-test"
+        "$lear" eval --checkpoint "$runs/$arch" --split test --seed 7 --backend "$backend" --out "$runs/$arch/eval-test"
     done
 fi
 
