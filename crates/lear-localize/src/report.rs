@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use lear_geom::{PoseErrors, pose_errors};
 use lear_train::eval::{camera_centre, mean, median};
-use lear_train::figures::{flow_to_rgb, iterations_png, trajectory_png};
+use lear_train::figures::{iteration_figures, trajectory_png};
 use nalgebra::Isometry3;
 use serde::Serialize;
 
@@ -241,18 +241,12 @@ pub fn write_outputs(out: &Path, output: &LocalizeOutput, summary: &LocalizeSumm
     for f in &frames {
         let Some(it) = &f.refined.iterations else { continue };
         let [h, w] = it.size;
-        let gt_max = (0..it.gt_flow.len() / 2).map(|i| it.gt_flow[i].hypot(it.gt_flow[h * w + i])).fold(0.0f32, f32::max);
-        let scale = (gt_max > 0.0).then_some(gt_max);
         let path = out.join(format!("iterations_{:05}.png", it.index));
-        let edges = match it.edges.as_slice() {
-            [one] if it.flows.len() > 1 => vec![one.clone(); it.flows.len()],
-            other => other.to_vec(),
-        };
-        write_png_atomically(&path, |tmp| iterations_png(tmp, &it.flows, &edges, h, w, scale).map_err(Into::into))?;
-        files.push(path);
-        if !it.gt_flow.is_empty() {
-            let path = out.join(format!("gt_flow_{:05}.png", it.index));
-            let image = flow_to_rgb(&it.gt_flow, h, w, scale).map_err(lear_train::TrainError::from)?;
+        let gt_path = out.join(format!("gt_flow_{:05}.png", it.index));
+        // The GT flow (with --epe) sets the colour scale of both.
+        let (strip, gt) = iteration_figures(&path, &it.flows, &it.edges, &it.gt_flow, h, w).map_err(lear_train::TrainError::from)?;
+        for (image, path) in [(Some(strip), path), (gt, gt_path)] {
+            let Some(image) = image else { continue };
             write_png_atomically(&path, |tmp| image.save(tmp).map_err(|e| LocalizeError::Invalid { path: tmp.to_path_buf(), what: e.to_string() }))?;
             files.push(path);
         }

@@ -167,7 +167,7 @@ impl BackboneEvent {
     /// One iteration (§2.2 step 2): detach coords1, look up the correlation, update, add Δ,
     /// upsample convexly.
     pub fn step(&self, rec: &Recurrence, state: IterState) -> IterOutput {
-        let (corr, net, coords1) = self.advance(rec, state);
+        let (corr, net, coords1) = self.advance_parts(rec, state);
         let up_mask = self.update_block.up_mask(net.clone());
         let flow8 = coords1.clone() - rec.coords0.clone();
         let flow_up = convex_upsample(flow8.clone(), up_mask.clone());
@@ -180,9 +180,16 @@ impl BackboneEvent {
         }
     }
 
-    /// [`Self::step`] without the mask head and the upsampling: (the correlation, the new hidden
+    /// One iteration whose full-resolution flow nobody reads (inference before the last one):
+    /// [`Self::step`] without the mask head and the convex upsampling, the same next state.
+    pub fn advance(&self, rec: &Recurrence, state: IterState) -> IterState {
+        let (_, net, coords1) = self.advance_parts(rec, state);
+        IterState { coords1, net }
+    }
+
+    /// [`Self::advance`] with the correlation it looked up: (the correlation, the new hidden
     /// state, the new coords1).
-    fn advance(&self, rec: &Recurrence, state: IterState) -> (Tensor<4>, Tensor<4>, Tensor<4>) {
+    fn advance_parts(&self, rec: &Recurrence, state: IterState) -> (Tensor<4>, Tensor<4>, Tensor<4>) {
         let coords1 = state.coords1.detach();
         let corr = rec.pyramid.lookup(coords1.clone(), self.config.corr_radius);
         let flow = coords1.clone() - rec.coords0.clone();
@@ -221,8 +228,7 @@ impl BackboneEvent {
         for i in 0..iters {
             if !keep_all && i + 1 < iters {
                 // Nobody reads this iteration's full-resolution flow: skip its mask and upsampling.
-                let (_, net, coords1) = self.advance(&rec, state);
-                state = IterState { coords1, net };
+                state = self.advance(&rec, state);
                 continue;
             }
             let out = self.step(&rec, state);
@@ -254,6 +260,21 @@ pub(crate) fn split_context(cnet_out: Tensor<4>, hidden: usize) -> (Tensor<4>, T
 mod tests {
     use super::*;
     use burn::tensor::Distribution;
+
+    #[test]
+    fn advance_reaches_the_state_step_reaches() {
+        let device = crate::test_device();
+        let data = |t: Tensor<4>| t.into_data().try_to_vec::<f32>().unwrap();
+        let model = BackboneEvent::new(&NetConfig::tiny(), &device).unwrap();
+        let d = Tensor::<4>::random([1, 1, 32, 40], Distribution::Uniform(0.0, 1.0), &device);
+        let e = Tensor::<4>::random([1, 2, 32, 40], Distribution::Uniform(0.0, 1.0), &device);
+        let encoded = model.encode(d, e).unwrap();
+        let (rec, state) = model.start(&encoded);
+        let stepped = model.step(&rec, model.step(&rec, state.clone()).state).state;
+        let advanced = model.advance(&rec, model.advance(&rec, state));
+        assert_eq!(data(stepped.coords1), data(advanced.coords1));
+        assert_eq!(data(stepped.net), data(advanced.net));
+    }
 
     #[test]
     fn parameter_count_matches_the_reference() {

@@ -219,6 +219,16 @@ pub struct LearIterOutput {
     pub edge_logit: Option<Tensor<4>>,
 }
 
+/// What one iteration computes before the mask head and the upsampling (see [`LearIterOutput`]).
+struct IterParts {
+    corr: Tensor<4>,
+    corr_enhanced: Tensor<4>,
+    state: LearState,
+    flow8: Tensor<4>,
+    warped_event: Option<Tensor<4>>,
+    edge_logit: Option<Tensor<4>>,
+}
+
 /// The inference result.
 #[derive(Debug, Clone)]
 pub struct LearOutput {
@@ -359,6 +369,31 @@ impl BackboneEdgeFF {
         state: LearState,
         output_edge: bool,
     ) -> LearIterOutput {
+        let parts = self.iterate(rec, state, output_edge);
+        let up_mask = self.update_block.up_mask(parts.state.flow.net.clone());
+        let flow_up = convex_upsample(parts.flow8.clone(), up_mask.clone());
+        LearIterOutput {
+            corr: parts.corr,
+            corr_enhanced: parts.corr_enhanced,
+            up_mask,
+            state: parts.state,
+            flow8: parts.flow8,
+            flow_up,
+            warped_event: parts.warped_event,
+            edge_logit: parts.edge_logit,
+        }
+    }
+
+    /// One iteration whose full-resolution flow and edge map nobody reads (inference before the
+    /// last one): [`Self::step`] without the mask head, the convex upsampling and the decoder;
+    /// the same next state (the 1/8 flow, the hidden states and, for IFR, the warp and the edge
+    /// GRU still run).
+    pub fn advance(&self, rec: &LearRecurrence, state: LearState) -> LearState {
+        self.iterate(rec, state, false).state
+    }
+
+    /// [`Self::step`] up to, not including, the mask head and the convex upsampling.
+    fn iterate(&self, rec: &LearRecurrence, state: LearState, output_edge: bool) -> IterParts {
         let radius = self.config.net.corr_radius;
         let coords1 = state.flow.coords1.detach();
         let corr = rec.flow.pyramid.lookup(coords1.clone(), radius);
@@ -379,10 +414,8 @@ impl BackboneEdgeFF {
             corr_enhanced.clone(),
             flow,
         );
-        let up_mask = self.update_block.up_mask(net.clone());
         let coords1 = coords1 + delta_flow;
         let flow8 = coords1.clone() - rec.flow.coords0.clone();
-        let flow_up = convex_upsample(flow8.clone(), up_mask.clone());
         let (edge_hidden, warped_event, edge_logit) = match &self.edge_update_block {
             Some(block) => {
                 let warped = warp(rec.f_ev.clone(), flow8.clone());
@@ -409,16 +442,14 @@ impl BackboneEdgeFF {
             }
             None => (state.edge_hidden, None, None),
         };
-        LearIterOutput {
+        IterParts {
             corr,
             corr_enhanced,
-            up_mask,
             state: LearState {
                 flow: IterState { coords1, net },
                 edge_hidden,
             },
             flow8,
-            flow_up,
             warped_event,
             edge_logit,
         }
@@ -461,6 +492,11 @@ impl BackboneEdgeFF {
             edge_prob_all.push(p.clone());
         }
         for i in 0..iters {
+            if !keep_all && i + 1 < iters {
+                // Nobody reads this iteration's flow or edge map: skip the mask, upsampling and decoder.
+                state = self.advance(&rec, state);
+                continue;
+            }
             let out = self.step(&rec, state, keep_all || i + 1 == iters);
             state = out.state;
             if let Some(logit) = out.edge_logit {
@@ -617,6 +653,25 @@ mod tests {
                 .into_scalar::<f32>(),
             0.0
         );
+    }
+
+    #[test]
+    fn advance_reaches_the_state_step_reaches() {
+        let device = crate::test_device();
+        let data = |t: Tensor<4>| t.into_data().try_to_vec::<f32>().unwrap();
+        for config in [LearConfig::tiny(), LearConfig::tiny().with_ifr(false)] {
+            let model = BackboneEdgeFF::new(&config, &device).unwrap();
+            let d = Tensor::<4>::random([1, 1, 32, 40], Distribution::Uniform(0.0, 1.0), &device);
+            let e = Tensor::<4>::random([1, 2, 32, 40], Distribution::Uniform(0.0, 1.0), &device);
+            let encoded = model.encode(d, e).unwrap();
+            let (rec, state) = model.start(&encoded);
+            // Two iterations each way, so that the second starts from a moved state.
+            let stepped = model.step(&rec, model.step(&rec, state.clone(), true).state, false).state;
+            let advanced = model.advance(&rec, model.advance(&rec, state));
+            assert_eq!(data(stepped.flow.coords1), data(advanced.flow.coords1));
+            assert_eq!(data(stepped.flow.net), data(advanced.flow.net));
+            assert_eq!(data(stepped.edge_hidden), data(advanced.edge_hidden));
+        }
     }
 
     #[test]

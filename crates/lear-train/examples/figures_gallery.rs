@@ -55,8 +55,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     figures::flow_to_rgb(&flows[iterations - 1], h, w, None)?.save(dir.join("flow.png"))?;
     figures::edge_to_gray(&edges[iterations - 1], h, w)?.save(dir.join("edge.png"))?;
     figures::flow_wheel_legend(129).save(dir.join("flow_wheel.png"))?;
-    figures::iterations_png(&dir.join("iterations_lear.png"), &flows, &edges, h, w, None)?;
-    figures::iterations_png(&dir.join("iterations_evloc.png"), &flows, &[], h, w, None)?;
+    figures::iterations_png(&dir.join("iterations_lear.png"), &[], &flows, &edges, h, w, None)?;
+    figures::iterations_png(&dir.join("iterations_evloc.png"), &[], &flows, &[], h, w, None)?;
 
     // Training curves through the CSV reader.
     let mut metrics = String::from("step,loss,epe,edge_loss,lr,grad_norm\n");

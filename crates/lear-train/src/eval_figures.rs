@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use crate::error::Result;
 use crate::eval::{FrameIterations, FrameResult, camera_centre};
-use crate::figures::{flow_to_rgb, iterations_png, read_training_curves, trajectory_png, training_curves_png};
+use crate::figures::{iteration_figures, read_training_curves, trajectory_png, training_curves_png};
 use crate::report::per_sequence;
 
 /// Writes the figures into `out`; returns the files.
@@ -25,21 +25,15 @@ pub fn write_figures(out: &Path, checkpoint: &Path, frames: &[FrameResult], iter
     }
     for it in iterations {
         let [h, w] = it.size;
-        // One colour scale for the iterations and the GT: the GT's largest flow.
-        let max = (0..h * w).map(|i| it.gt_flow[i].hypot(it.gt_flow[h * w + i])).fold(0.0f32, f32::max);
-        let scale = (max > 0.0).then_some(max);
         let path = out.join(format!("iterations_{}_{:05}.png", it.sequence, it.index));
-        // CFF-only and Direct Mask decode one edge map, which every iteration shares.
-        let edges = match it.edges.as_slice() {
-            [one] if it.flows.len() > 1 => vec![one.clone(); it.flows.len()],
-            other => other.to_vec(),
-        };
-        iterations_png(&path, &it.flows, &edges, h, w, scale)?;
-        files.push(path);
         let gt_path = out.join(format!("gt_flow_{}_{:05}.png", it.sequence, it.index));
-        let gt = flow_to_rgb(&it.gt_flow, h, w, scale)?;
-        gt.save(&gt_path).map_err(|e| crate::error::TrainError::Invalid { path: gt_path.clone(), what: e.to_string() })?;
-        files.push(gt_path);
+        // One colour scale for the iterations and the GT: the GT's largest flow.
+        let (strip, gt) = iteration_figures(&path, &it.flows, &it.edges, &it.gt_flow, h, w)?;
+        for (image, path) in [(Some(strip), path), (gt, gt_path)] {
+            let Some(image) = image else { continue };
+            image.save(&path).map_err(|e| crate::error::TrainError::Invalid { path: path.clone(), what: e.to_string() })?;
+            files.push(path);
+        }
     }
     // A checkpoint inside a run folder (RUNDIR/best or RUNDIR/checkpoints/step-N): its curves.
     let run_root = checkpoint.ancestors().skip(1).find(|p| p.join("metrics.csv").is_file());

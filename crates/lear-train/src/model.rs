@@ -83,7 +83,11 @@ impl FlowNet for BackboneEvent {
         let (rec, mut state) = self.start(&encoded);
         let mut flows = Vec::new();
         let mut last = None;
-        for _ in 0..iters {
+        for i in 0..iters {
+            if !keep_all && i + 1 < iters {
+                state = self.advance(&rec, state); // no mask head, no upsampling
+                continue;
+            }
             let out = self.step(&rec, state);
             state = out.state;
             if keep_all {
@@ -129,6 +133,10 @@ impl FlowNet for BackboneEdgeFF {
         }
         let mut last = None;
         for i in 0..iters {
+            if !keep_all && i + 1 < iters {
+                state = self.advance(&rec, state); // no mask head, upsampling or decoder
+                continue;
+            }
             let out = self.step(&rec, state, keep_all && (i + 1 == iters || self.config.ifr));
             state = out.state;
             if let (true, Some(logit)) = (keep_all, out.edge_logit) {

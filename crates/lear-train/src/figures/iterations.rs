@@ -1,5 +1,6 @@
 //! The iterations figure (the paper's Fig. 5): the flow, and for LEAR the edge map, after each
-//! refinement iteration, tiled left to right.
+//! refinement iteration, tiled left to right; at most [`MAX_COLUMNS`] iterations of a run, from
+//! the first to the last.
 
 use std::path::Path;
 
@@ -13,6 +14,50 @@ use super::edge_map::edge_to_gray;
 use super::error::draw_err;
 use super::flow_colour::{check_max_magnitude, check_shape, flow_to_rgb, max_flow_magnitude};
 
+/// The most iterations one figure shows: the 24 test iterations of a 512-px crop side by side
+/// would make a strip 12 000 px wide.
+pub const MAX_COLUMNS: usize = 8;
+
+/// The iterations (1-based) a figure of `n` iterations shows: all of them up to `max`, else
+/// `max` of them evenly spaced from the first to the last.
+pub fn shown_iterations(n: usize, max: usize) -> Vec<usize> {
+    let max = max.max(2); // the first and the last at least
+    if n <= max {
+        return (1..=n).collect();
+    }
+    // Steps of (n − 1)/(max − 1) > 1: the rounded positions are distinct.
+    (0..max).map(|k| 1 + ((k * (n - 1)) as f64 / (max - 1) as f64).round() as usize).collect()
+}
+
+/// The figures of one frame's refinement: the iterations strip of the [`shown_iterations`]
+/// (all flows on the colour scale of the GT flow's largest vector, when `gt_flow` is given),
+/// and the GT flow at that scale (`None` without it). `edges` holds one map per iteration, or a
+/// single map every iteration shares (CFF-only, Direct Mask), or none (EVLoc). Flows are
+/// channel-first 2 × `height` × `width` px. Errors as [`iterations_png`], naming `path`.
+pub fn iteration_figures(
+    path: &Path,
+    flows: &[Vec<f32>],
+    edges: &[Vec<f32>],
+    gt_flow: &[f32],
+    height: usize,
+    width: usize,
+) -> Result<(RgbImage, Option<RgbImage>), FigureError> {
+    let pixels = height * width;
+    let gt_max = if gt_flow.len() == 2 * pixels { (0..pixels).map(|i| gt_flow[i].hypot(gt_flow[pixels + i])).fold(0.0f32, f32::max) } else { 0.0 };
+    let scale = (gt_max > 0.0).then_some(gt_max);
+    let shown = shown_iterations(flows.len(), MAX_COLUMNS);
+    let pick = |all: &[Vec<f32>]| shown.iter().map(|&k| all[k - 1].clone()).collect::<Vec<_>>();
+    let edges = match edges {
+        [one] if flows.len() > 1 => vec![one.clone(); shown.len()],
+        [] => Vec::new(),
+        all if all.len() == flows.len() => pick(all),
+        other => return Err(FigureError::input_at(path, format!("{} edge maps for {} flows: give one per iteration, one, or none", other.len(), flows.len()))),
+    };
+    let strip = iterations_image(path, &shown, &pick(flows), &edges, height, width, scale)?;
+    let gt = if gt_flow.is_empty() { None } else { Some(flow_to_rgb(gt_flow, height, width, scale).map_err(|e| e.at(path))?) };
+    Ok((strip, gt))
+}
+
 /// White space between tiles, px.
 const GAP: u32 = 4;
 /// Height of the strip above the tiles holding the "iter k" labels, px.
@@ -22,7 +67,8 @@ const LEFT: u32 = 60;
 
 /// Writes the iterations figure (the paper's Fig. 5) to `path` as PNG.
 ///
-/// One row of flow images, the flow after iteration 1, 2, … from left to right, in the
+/// One row of flow images, the flow after each of `iterations` (1-based, the column labels;
+/// empty: 1, 2, …) from left to right, in the
 /// Middlebury colour coding of [`flow_to_rgb`]; under it, if `edges` is not empty (LEAR; EVLoc
 /// has none), one row of edge maps as in [`edge_to_gray`], one per iteration. Each flow is
 /// channel-first 2 × `height` × `width` (px), each edge map `height` × `width`. All flows share
@@ -33,14 +79,17 @@ const LEFT: u32 = 60;
 /// Errors naming `path` if there is no flow, a flow or edge map has the wrong length, `edges` is
 /// neither empty nor one per flow, `max_magnitude` is not positive and finite, or the figure
 /// would be too large; also if writing fails.
-pub fn iterations_png(path: &Path, flows: &[Vec<f32>], edges: &[Vec<f32>], height: usize, width: usize, max_magnitude: Option<f32>) -> Result<(), FigureError> {
-    let image = iterations_image(path, flows, edges, height, width, max_magnitude)?;
+pub fn iterations_png(path: &Path, iterations: &[usize], flows: &[Vec<f32>], edges: &[Vec<f32>], height: usize, width: usize, max_magnitude: Option<f32>) -> Result<(), FigureError> {
+    let image = iterations_image(path, iterations, flows, edges, height, width, max_magnitude)?;
     save_png(path, &image)
 }
 
-fn iterations_image(path: &Path, flows: &[Vec<f32>], edges: &[Vec<f32>], height: usize, width: usize, max_magnitude: Option<f32>) -> Result<RgbImage, FigureError> {
+fn iterations_image(path: &Path, iterations: &[usize], flows: &[Vec<f32>], edges: &[Vec<f32>], height: usize, width: usize, max_magnitude: Option<f32>) -> Result<RgbImage, FigureError> {
     if flows.is_empty() {
         return Err(FigureError::input_at(path, "no flow: at least one iteration is needed"));
+    }
+    if !iterations.is_empty() && iterations.len() != flows.len() {
+        return Err(FigureError::input_at(path, format!("{} iteration labels for {} flows", iterations.len(), flows.len())));
     }
     if !edges.is_empty() && edges.len() != flows.len() {
         return Err(FigureError::input_at(path, format!("{} edge maps for {} flows: give one per iteration, or none", edges.len(), flows.len())));
@@ -84,7 +133,8 @@ fn iterations_image(path: &Path, flows: &[Vec<f32>], edges: &[Vec<f32>], height:
     draw_on_image(path, &mut image, |root| {
         let style = TextStyle::from((FONT, 16).into_font()).color(&BLACK).pos(Pos::new(HPos::Center, VPos::Center));
         for k in 0..flows.len() {
-            let label = if tile_w >= 60 { format!("iter {}", k + 1) } else { format!("{}", k + 1) };
+            let number = iterations.get(k).copied().unwrap_or(k + 1);
+            let label = if tile_w >= 60 { format!("iter {number}") } else { format!("{number}") };
             let x = (column_x(k) + tile_w / 2) as i32;
             root.draw(&Text::new(label, (x, (TOP / 2) as i32), style.clone())).map_err(draw_err(path))?;
         }
@@ -132,7 +182,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("iterations.png");
         let (flows, edges) = sample(3, 32, 48);
-        iterations_png(&path, &flows, &edges, 32, 48, None).unwrap();
+        iterations_png(&path, &[], &flows, &edges, 32, 48, None).unwrap();
         let image = image::open(&path).unwrap().to_rgb8();
         assert_eq!(image.dimensions(), (LEFT + 3 * 48 + 2 * GAP, TOP + 2 * 32 + GAP));
     }
@@ -143,11 +193,36 @@ mod tests {
         let path = dir.path().join("evloc.png");
         // Iteration 1 has half the flow of iteration 2: with one normalisation its colour is paler.
         let flows = vec![vec![1.0, 0.0], vec![2.0, 0.0]];
-        iterations_png(&path, &flows, &[], 1, 1, None).unwrap();
+        iterations_png(&path, &[], &flows, &[], 1, 1, None).unwrap();
         let image = image::open(&path).unwrap().to_rgb8();
         assert_eq!(image.dimensions(), (LEFT + 2 + GAP, TOP + 1));
         assert_eq!(image.get_pixel(LEFT, TOP).0, [255, 127, 127]);
         assert_eq!(image.get_pixel(LEFT + 1 + GAP, TOP).0, [255, 0, 0]);
+    }
+
+    #[test]
+    fn shown_iterations_span_the_first_to_the_last() {
+        assert_eq!(shown_iterations(3, 8), vec![1, 2, 3]);
+        assert_eq!(shown_iterations(24, 8), vec![1, 4, 8, 11, 14, 17, 21, 24]);
+        assert_eq!(shown_iterations(12, 8), vec![1, 3, 4, 6, 7, 9, 10, 12]);
+        assert_eq!(shown_iterations(9, 8).len(), 8);
+    }
+
+    #[test]
+    fn a_long_run_shows_at_most_max_columns_and_a_shared_edge_map_repeats() {
+        let (flows, edges) = sample(24, 16, 24);
+        let path = Path::new("strip.png");
+        let gt = flows[23].clone();
+        let (strip, gt_image) = iteration_figures(path, &flows, &edges, &gt, 16, 24).unwrap();
+        assert_eq!(strip.dimensions(), (LEFT + 8 * 24 + 7 * GAP, TOP + 2 * 16 + GAP));
+        // The last column is iteration 24, on the GT's scale: its colours equal the GT image's.
+        let x = LEFT + 7 * (24 + GAP);
+        let gt_image = gt_image.unwrap();
+        assert_eq!(strip.get_pixel(x + 3, TOP + 5), gt_image.get_pixel(3, 5));
+        let (one_edge, _) = iteration_figures(path, &flows[..3], &edges[..1], &[], 16, 24).unwrap();
+        assert_eq!(one_edge.dimensions(), (LEFT + 3 * 24 + 2 * GAP, TOP + 2 * 16 + GAP));
+        let err = iteration_figures(path, &flows[..3], &edges[..2], &[], 16, 24).unwrap_err().to_string();
+        assert!(err.contains("strip.png") && err.contains("2 edge maps"), "{err}");
     }
 
     #[test]
@@ -156,11 +231,12 @@ mod tests {
         let path = dir.path().join("bad.png");
         let (flows, edges) = sample(2, 4, 4);
         for err in [
-            iterations_png(&path, &[], &[], 4, 4, None).unwrap_err(),
-            iterations_png(&path, &flows, &edges[..1], 4, 4, None).unwrap_err(),
-            iterations_png(&path, &flows, &edges, 4, 5, None).unwrap_err(),
-            iterations_png(&path, &flows, &[vec![0.0; 3], vec![0.0; 16]], 4, 4, None).unwrap_err(),
-            iterations_png(&path, &flows, &edges, 4, 4, Some(-1.0)).unwrap_err(),
+            iterations_png(&path, &[], &[], &[], 4, 4, None).unwrap_err(),
+            iterations_png(&path, &[], &flows, &edges[..1], 4, 4, None).unwrap_err(),
+            iterations_png(&path, &[], &flows, &edges, 4, 5, None).unwrap_err(),
+            iterations_png(&path, &[], &flows, &[vec![0.0; 3], vec![0.0; 16]], 4, 4, None).unwrap_err(),
+            iterations_png(&path, &[], &flows, &edges, 4, 4, Some(-1.0)).unwrap_err(),
+            iterations_png(&path, &[1], &flows, &edges, 4, 4, None).unwrap_err(),
         ] {
             assert!(err.to_string().contains("bad.png"), "{err}");
         }

@@ -7,8 +7,8 @@
 //! - [`flow_colour`]: optical flow in the Middlebury colour coding ([`flow_to_rgb`],
 //!   [`flow_wheel_legend`]).
 //! - [`edge_map`]: LEAR's edge probabilities as grey ([`edge_to_gray`]).
-//! - [`iterations`]: the paper's Fig. 5, flow (and edges) per refinement iteration
-//!   ([`iterations_png`]).
+//! - [`iterations`]: the paper's Fig. 5, flow (and edges) per refinement iteration, at most
+//!   [`MAX_COLUMNS`] of them ([`iteration_figures`], [`iterations_png`]).
 //! - [`curves`]: loss, EPE, learning rate and validation errors against the step
 //!   ([`training_curves_png`], [`TrainingCurves`]).
 //! - [`metrics_csv`]: the curves read from a run's `metrics.csv` and `val.csv`
@@ -33,6 +33,6 @@ pub use curves::{TrainingCurves, training_curves_png};
 pub use edge_map::edge_to_gray;
 pub use error::FigureError;
 pub use flow_colour::{flow_to_rgb, flow_wheel_legend};
-pub use iterations::iterations_png;
+pub use iterations::{MAX_COLUMNS, iteration_figures, iterations_png, shown_iterations};
 pub use metrics_csv::read_training_curves;
 pub use trajectory::trajectory_png;
