@@ -2,13 +2,10 @@
 //! sequence, including a `kill -9` in the middle of `prepare` and the rerun that finishes it.
 
 use std::path::Path;
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-fn lear(args: &[&str], dir: &Path) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_lear")).args(args).current_dir(dir).env("RUST_BACKTRACE", "0").output().unwrap();
-    (out.status.success(), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
-}
+mod common;
+use common::{kill_when, lear};
 
 fn parts(dir: &Path) -> usize {
     std::fs::read_dir(dir.join("sim_indoor_3_left.parts"))
@@ -27,19 +24,7 @@ fn prepare_survives_kill_and_feeds_info_and_init_poses() {
     let (ok, out, err) = lear(&["prepare", "m3ed", "src", "--out", "full", "--threads", "1"], d);
     assert!(ok, "{err}");
     assert!(out.contains("sim_indoor_3: 14 frames") && out.contains("frames/s"), "{out}");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_lear"))
-        .args(["prepare", "m3ed", "src", "--out", "killed", "--threads", "1"])
-        .current_dir(d)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let start = Instant::now();
-    while parts(&d.join("killed")) < 1 && start.elapsed() < Duration::from_secs(120) {
-        std::thread::sleep(Duration::from_millis(2));
-    }
-    child.kill().unwrap(); // SIGKILL
-    child.wait().unwrap();
+    kill_when(&["prepare", "m3ed", "src", "--out", "killed", "--threads", "1"], d, Duration::from_secs(120), || parts(&d.join("killed")) >= 1);
     let done_before = parts(&d.join("killed"));
     assert!(!d.join("killed/sim_indoor_3_left.h5").exists(), "prepare finished before it was killed");
     assert!((1..14).contains(&done_before), "{done_before} frames done at the kill");

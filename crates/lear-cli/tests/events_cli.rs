@@ -1,20 +1,7 @@
 //! `lear events filter|frame` end to end on small files (CSV, npy, M3ED-layout .h5).
 
-use std::path::Path;
-use std::process::Command;
-
-fn lear(args: &[&str], dir: &Path) -> (bool, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_lear"))
-        .args(args)
-        .current_dir(dir)
-        .env("RUST_BACKTRACE", "0")
-        .output()
-        .unwrap();
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+mod common;
+use common::lear;
 
 const GOLDEN: &str =
     "t,x,y,p\n0,5,5,1\n100,5,5,1\n200,5,5,1\n300,5,5,0\n400,5,5,0\n5000,5,5,0\n5100,5,5,0\n";
@@ -24,7 +11,7 @@ fn filter_keeps_the_golden_events_through_every_format() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     std::fs::write(d.join("a.csv"), GOLDEN).unwrap();
-    let (ok, err) = lear(
+    let (ok, _, err) = lear(
         &[
             "events",
             "filter",
@@ -42,7 +29,7 @@ fn filter_keeps_the_golden_events_through_every_format() {
         std::fs::read_to_string(d.join("b.csv")).unwrap(),
         "t,x,y,p\n100,5,5,1\n400,5,5,0\n"
     );
-    let (ok, err) = lear(
+    let (ok, _, err) = lear(
         &[
             "events",
             "filter",
@@ -89,7 +76,7 @@ fn filter_keeps_the_golden_events_through_every_format() {
         )
         .0
     );
-    let (ok, err) = lear(
+    let (ok, _, err) = lear(
         &[
             "events",
             "filter",
@@ -156,7 +143,7 @@ fn frame_writes_npy_and_png_and_rejects_bad_input() {
     let d = dir.path();
     std::fs::write(d.join("a.csv"), GOLDEN).unwrap();
     for repr in ["lear", "timesurface", "count", "voxel"] {
-        let (ok, err) = lear(
+        let (ok, _, err) = lear(
             &[
                 "events",
                 "frame",
@@ -174,7 +161,7 @@ fn frame_writes_npy_and_png_and_rejects_bad_input() {
             d,
         );
         assert!(ok, "{repr}: {err}");
-        let (ok, err) = lear(
+        let (ok, _, err) = lear(
             &[
                 "events",
                 "frame",
@@ -192,7 +179,7 @@ fn frame_writes_npy_and_png_and_rejects_bad_input() {
         assert!(ok, "{repr}: {err}");
     }
     std::fs::write(d.join("bad.csv"), "t,x,y,p\n0,1300,5,1\n").unwrap();
-    let (ok, err) = lear(
+    let (ok, _, err) = lear(
         &["events", "frame", "bad.csv", "--at", "10", "--out", "g.npy"],
         d,
     );
@@ -201,12 +188,12 @@ fn frame_writes_npy_and_png_and_rejects_bad_input() {
         "{err}"
     );
     std::fs::write(d.join("back.csv"), "t,x,y,p\n10,1,1,1\n5,1,1,1\n").unwrap();
-    let (ok, err) = lear(&["events", "filter", "back.csv", "o.csv"], d);
+    let (ok, _, err) = lear(&["events", "filter", "back.csv", "o.csv"], d);
     assert!(
         !ok && err.contains("back.csv") && err.contains("goes backwards"),
         "{err}"
     );
     assert!(!d.join("o.csv").exists(), "no partial output");
-    let (ok, err) = lear(&["events", "filter", "nothing.h5", "o.h5"], d);
+    let (ok, _, err) = lear(&["events", "filter", "nothing.h5", "o.h5"], d);
     assert!(!ok && err.contains("nothing.h5"), "{err}");
 }

@@ -3,18 +3,17 @@
 //! whose session ended would see it.
 
 use std::path::Path;
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use burn::module::{Module, ModuleVisitor, Param};
-use burn::tensor::{Device, Tensor};
+use burn::tensor::Device;
 use lear_net::BackboneEvent;
 use lear_train::checkpoint::load_checkpoint_model;
 
-fn lear(args: &[&str], dir: &Path) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_lear")).args(args).current_dir(dir).env("RUST_BACKTRACE", "0").output().unwrap();
-    (out.status.success(), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
-}
+mod common;
+use common::{kill_when, lear};
+#[path = "../../lear-train/tests/common/run_compare.rs"]
+mod run_compare;
+use run_compare::{metrics_without_times, weights};
 
 /// Completed checkpoints of a run folder (`step-N`, not the `step-N.tmp` being written).
 fn checkpoints(run: &Path) -> Vec<String> {
@@ -23,24 +22,6 @@ fn checkpoints(run: &Path) -> Vec<String> {
         .unwrap_or_default();
     names.sort();
     names
-}
-
-/// Every float parameter's values, in visiting order.
-fn weights<M: Module>(model: &M) -> Vec<Vec<f32>> {
-    struct Collect(Vec<Vec<f32>>);
-    impl ModuleVisitor for Collect {
-        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
-            self.0.push(param.val().into_data().try_into_vec_as::<f32>().unwrap());
-        }
-    }
-    let mut c = Collect(Vec::new());
-    model.visit(&mut c);
-    c.0
-}
-
-/// The metrics rows without the timing columns (forward_ms, backward_ms, optim_ms).
-fn metrics_without_times(path: &Path) -> Vec<String> {
-    std::fs::read_to_string(path).unwrap().lines().map(|l| l.split(',').enumerate().filter(|(i, _)| !(8..=10).contains(i)).map(|(_, v)| v).collect::<Vec<_>>().join(",")).collect()
 }
 
 #[test]
@@ -62,19 +43,7 @@ fn a_run_killed_with_sigkill_and_resumed_equals_an_uninterrupted_one() {
     assert!(ok, "{err}");
 
     // Killed as soon as its first checkpoint is complete, wherever the run is then.
-    let mut child = Command::new(env!("CARGO_BIN_EXE_lear"))
-        .args(["train", "--config", "run.toml", "--out", "killed"])
-        .current_dir(d)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let start = Instant::now();
-    while checkpoints(&d.join("killed")).is_empty() && start.elapsed() < Duration::from_secs(300) {
-        std::thread::sleep(Duration::from_millis(2));
-    }
-    child.kill().unwrap(); // SIGKILL
-    child.wait().unwrap();
+    kill_when(&["train", "--config", "run.toml", "--out", "killed"], d, Duration::from_secs(300), || !checkpoints(&d.join("killed")).is_empty());
     let at_kill = checkpoints(&d.join("killed"));
     assert!(!at_kill.is_empty(), "no checkpoint within 300 s");
     assert!(!at_kill.contains(&format!("step-{steps:08}")), "the run finished before it was killed: {at_kill:?}");

@@ -5,8 +5,7 @@
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
-use burn::module::{Module, ModuleVisitor, Param};
-use burn::tensor::{Device, Tensor};
+use burn::tensor::Device;
 use lear_data::description::{DatasetDescription, SequenceEntry, SequenceSplit};
 use lear_data::prepare::prepare_m3ed;
 use lear_data::{Camera, Draw, EventFrameOptions, Loader, LoaderConfig, M3edFiles, MapRange, PrepareOptions, Split, Targets};
@@ -69,23 +68,9 @@ fn tiny_config(data: &Path, description: &Path) -> TrainConfig {
     }
 }
 
-/// Every float parameter's values, in visiting order.
-fn weights<M: Module>(model: &M) -> Vec<Vec<f32>> {
-    struct Collect(Vec<Vec<f32>>);
-    impl ModuleVisitor for Collect {
-        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
-            self.0.push(param.val().into_data().try_into_vec_as::<f32>().unwrap());
-        }
-    }
-    let mut c = Collect(Vec::new());
-    model.visit(&mut c);
-    c.0
-}
-
-/// The metrics rows without the timing columns (forward_ms, backward_ms, optim_ms).
-fn metrics_without_times(path: &Path) -> Vec<String> {
-    std::fs::read_to_string(path).unwrap().lines().map(|l| l.split(',').enumerate().filter(|(i, _)| !(8..=10).contains(i)).map(|(_, v)| v).collect::<Vec<_>>().join(",")).collect()
-}
+#[path = "common/run_compare.rs"]
+mod run_compare;
+use run_compare::{metrics_without_times, weights};
 
 #[test]
 fn a_tiny_evloc_overfits_two_samples() {

@@ -69,4 +69,3 @@ pub fn write_dsec(root: &Path, maps: usize) -> PathBuf {
     std::fs::write(dir.join("images/timestamps.txt"), format!("{T_OFFSET}\n")).unwrap();
     dir
 }
-

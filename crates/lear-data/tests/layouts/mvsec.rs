@@ -104,4 +104,3 @@ pub fn write_mvsec(dir: &Path, faults: &Faults) {
     }
     g.close().unwrap();
 }
-
