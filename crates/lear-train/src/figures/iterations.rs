@@ -42,8 +42,7 @@ pub fn iteration_figures(
     height: usize,
     width: usize,
 ) -> Result<(RgbImage, Option<RgbImage>), FigureError> {
-    let pixels = height * width;
-    let gt_max = if gt_flow.len() == 2 * pixels { (0..pixels).map(|i| gt_flow[i].hypot(gt_flow[pixels + i])).fold(0.0f32, f32::max) } else { 0.0 };
+    let gt_max = max_flow_magnitude(gt_flow);
     let scale = (gt_max > 0.0).then_some(gt_max);
     let shown = shown_iterations(flows.len(), MAX_COLUMNS);
     let pick = |all: &[Vec<f32>]| shown.iter().map(|&k| all[k - 1].clone()).collect::<Vec<_>>();
