@@ -50,6 +50,21 @@ pub struct LocalizeArgs {
     /// Largest translation of the first frame's draw, metres (z capped at 0.1).
     #[arg(long, default_value_t = 0.5)]
     pub max_t: f64,
+    /// Tracking: run the convergence probe (a second refinement from a start moved by
+    /// --probe-deg / --probe-m; a refinement that does not bring both starts together is not
+    /// trusted) on every Nth frame; 0 turns it off.
+    #[arg(long, default_value_t = LockOptions::default().probe_every)]
+    pub probe_every: usize,
+    /// Tracking: the probe's rotation offset, degrees.
+    #[arg(long, default_value_t = LockOptions::default().probe_deg)]
+    pub probe_deg: f64,
+    /// Tracking: the probe's translation offset, metres.
+    #[arg(long, default_value_t = LockOptions::default().probe_m)]
+    pub probe_m: f64,
+    /// Tracking: the largest separation of the probe's two refined poses, as a fraction of its
+    /// offset, of a trusted frame.
+    #[arg(long, default_value_t = LockOptions::default().max_contraction)]
+    pub max_contraction: f64,
     /// Where refined.tum, initial.tum, gt.tum, errors.csv, summary.json and trajectory.png go.
     #[arg(long)]
     pub out: PathBuf,
@@ -62,6 +77,10 @@ pub struct LocalizeArgs {
     /// Also build the GT flow of every frame and report the EPE.
     #[arg(long)]
     pub epe: bool,
+    /// Refine with the ground-truth flow instead of the network's (no network is run): the
+    /// upper bound of Flow2Pose and of tracking on this sequence.
+    #[arg(long)]
+    pub gt_flow: bool,
     /// Flow2Pose's matching: official (the flow truncated to whole pixels) or subpixel.
     #[arg(long, default_value_t = lear_pnp::FlowMatchMode::default(), value_parser = crate::train::parse_flow2pose)]
     pub flow2pose: lear_pnp::FlowMatchMode,
@@ -94,7 +113,19 @@ fn init_source(args: &LocalizeArgs) -> anyhow::Result<(InitPoses, PathBuf)> {
     let single = args.init_pose.as_deref().map(parse_init_pose).transpose()?;
     if args.track {
         let range = PerturbationRange { max_r_deg: args.max_r, max_t: args.max_t };
-        return Ok((InitPoses::Track { start: single, range, seed: args.seed, lock: LockOptions::default() }, PathBuf::from("--track")));
+        for (name, v) in [("--probe-deg", args.probe_deg), ("--probe-m", args.probe_m), ("--max-contraction", args.max_contraction)] {
+            if !(v.is_finite() && v > 0.0) {
+                bail!("{name} {v}: expected a positive number");
+            }
+        }
+        let lock = LockOptions {
+            probe_every: args.probe_every,
+            probe_deg: args.probe_deg,
+            probe_m: args.probe_m,
+            max_contraction: args.max_contraction,
+            ..LockOptions::default()
+        };
+        return Ok((InitPoses::Track { start: single, range, seed: args.seed, lock }, PathBuf::from("--track")));
     }
     if let Some(path) = &args.init_poses {
         let rows = read_init_pose_csv_by_id(path)?;
@@ -114,7 +145,11 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
     let (init, source) = init_source(&args)?;
     let device = args.backend.device();
     let model = Model::load(&args.model, &device).context("loading the model")?;
-    let refine = RefineOptions { iters: args.iters, size: args.size.as_deref().map(parse_size).transpose()?, gt_flow: args.epe, flow_match: args.flow2pose, ..RefineOptions::default() };
+    let refine = RefineOptions { iters: args.iters, size: args.size.as_deref().map(parse_size).transpose()?, gt_flow: args.epe,
+        flow_match: args.flow2pose,
+        flow_source: if args.gt_flow { lear_train::eval::FlowSource::GroundTruth } else { lear_train::eval::FlowSource::Network },
+        ..RefineOptions::default()
+    };
     let tracking = matches!(init, InitPoses::Track { .. });
     let request = LocalizeRequest { sequence: args.sequence.clone(), name: args.name.clone(), camera: args.camera, init, refine, keep_iterations_of: args.figure_frames.clone() };
     let (output, summary) = run_request(&model, &request, &source, &args.out, tracking, &device)?;
@@ -182,6 +217,12 @@ pub(crate) fn print_summary(output: &LocalizeOutput, s: &LocalizeSummary) {
         "  {:.2} frames/s over {:.1} s; per frame: input {:.0} ms, encoding {:.0} ms, iterations {:.0} ms, Flow2Pose {:.0} ms",
         s.fps, output.seconds, s.stages.input_ms, s.stages.encode_ms, s.stages.iterate_ms, s.stages.pnp_ms
     );
+    if let Some(c) = s.median_contraction {
+        println!(
+            "  convergence probe: median contraction {c:.2} (0: both starts refine to one pose, 1: left apart); {:.0} ms per frame",
+            s.stages.probe_ms
+        );
+    }
     if let Some(locked) = s.locked {
         match (locked, s.lost_at) {
             (true, _) => println!("  tracking: locked over all {} frames; largest error {:.2} cm / {:.3}°", s.frames, s.max_trans_cm, s.max_rot_deg),

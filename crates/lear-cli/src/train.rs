@@ -227,6 +227,10 @@ pub struct EvalArgs {
     /// that have one.
     #[arg(long)]
     gt_flow: bool,
+    /// Run Flow2Pose on a zero flow: the baseline that keeps the initial poses, whose EPE is
+    /// the GT flow's own size (what the network's EPE is read against).
+    #[arg(long, conflicts_with = "gt_flow")]
+    zero_flow: bool,
     /// Backend and device.
     #[arg(long, value_enum, default_value_t = default_backend())]
     backend: Backend,
@@ -247,7 +251,11 @@ pub fn run_eval_command(args: EvalArgs) -> anyhow::Result<()> {
         out: args.out,
         workers: args.workers,
         flow_match: args.flow2pose,
-        flow_source: if args.gt_flow { lear_train::eval::FlowSource::GroundTruth } else { lear_train::eval::FlowSource::Network },
+        flow_source: match (args.gt_flow, args.zero_flow) {
+            (true, _) => lear_train::eval::FlowSource::GroundTruth,
+            (_, true) => lear_train::eval::FlowSource::Zero,
+            _ => lear_train::eval::FlowSource::Network,
+        },
     };
     let progress = bar(0, "{bar:30} {pos}/{len} frames [{elapsed_precise}, eta {eta}]")?;
     let output = run_eval(&request, &args.backend.device(), &mut |done, n, _| {

@@ -48,4 +48,4 @@ pub use error::LocalizeError;
 pub use model::{Model, ModelCard, ModelSource, default_model_dir, export_model};
 pub use refine::{FrameRefiner, RefineOptions, Refined};
 pub use run::{FrameStatus, InitPoses, LocalizeOutput, LocalizeRequest, LocalizedFrame, localize, open_sequence};
-pub use track::{ConstantVelocity, LockMonitor, LockOptions};
+pub use track::{ConstantVelocity, Convergence, LockMonitor, LockOptions, Probe};

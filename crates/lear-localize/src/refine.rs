@@ -12,6 +12,7 @@ use lear_data::{M3edFrames, Targets, build_sample};
 use lear_depth::CropWindow;
 use lear_geom::Perturbation;
 use lear_pnp::{FlowMatchMode, PnpOptions};
+use lear_train::eval::FlowSource;
 use lear_train::{EvalOptions, FrameIterations, FrameResult, evaluate_sample};
 use nalgebra::Isometry3;
 
@@ -31,11 +32,21 @@ pub struct RefineOptions {
     pub gt_flow: bool,
     /// How Flow2Pose turns the flow into observations.
     pub flow_match: FlowMatchMode,
+    /// Whose flow Flow2Pose reads: the network's, or the GT flow (the upper bound of
+    /// Flow2Pose and of tracking; the network is not run, and the GT flow is built).
+    pub flow_source: FlowSource,
 }
 
 impl Default for RefineOptions {
     fn default() -> Self {
-        RefineOptions { iters: None, size: None, pnp: PnpOptions::lear_exact(), gt_flow: false, flow_match: FlowMatchMode::default() }
+        RefineOptions {
+            iters: None,
+            size: None,
+            pnp: PnpOptions::lear_exact(),
+            gt_flow: false,
+            flow_match: FlowMatchMode::default(),
+            flow_source: FlowSource::Network,
+        }
     }
 }
 
@@ -79,7 +90,9 @@ impl<'a> FrameRefiner<'a> {
         let mut eval = EvalOptions::new(options.iters.unwrap_or(model.card.iters), f64::from(model.card.max_depth_m));
         eval.pnp = options.pnp;
         eval.flow_match = options.flow_match;
-        Ok(FrameRefiner { model, frames, device: device.clone(), eval, size, gt_flow: options.gt_flow })
+        eval.flow_source = options.flow_source;
+        let gt_flow = options.gt_flow || options.flow_source == FlowSource::GroundTruth;
+        Ok(FrameRefiner { model, frames, device: device.clone(), eval, size, gt_flow })
     }
 
     /// The network input size (width, height).

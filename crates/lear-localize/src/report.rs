@@ -39,6 +39,8 @@ pub struct StageTimes {
     pub iterate_ms: f64,
     /// Flow2Pose (matches, RANSAC, LM).
     pub pnp_ms: f64,
+    /// Tracking: the convergence probe's second refinement (0 on frames not probed).
+    pub probe_ms: f64,
 }
 
 /// `summary.json`.
@@ -94,10 +96,16 @@ pub struct LocalizeSummary {
     pub locked: Option<bool>,
     /// Tracking: the GT id where the lock was lost.
     pub lost_at: Option<usize>,
+    /// Tracking: the median over probed frames of the convergence probe's larger ratio
+    /// (0: both starts refined to one pose; 1: the refinement left them apart).
+    pub median_contraction: Option<f64>,
+    /// Tracking: the lock test's settings.
+    pub lock: Option<crate::track::LockOptions>,
 }
 
 /// The summary of `output` with model `model` (its weights path) and `arch`.
 pub fn summarise(output: &LocalizeOutput, model: &str, arch: &str, tracking: bool) -> LocalizeSummary {
+    let contractions: Vec<f64> = output.frames.iter().filter_map(|f| f.convergence.map(|c| c.worst())).collect();
     let frames = &output.frames;
     let errors: Vec<PoseErrors> = frames.iter().filter_map(output_errors).collect();
     let init = |get: fn(&PoseErrors) -> f64| frames.iter().map(|f| get(&f.refined.result.initial)).collect::<Vec<f64>>();
@@ -121,6 +129,7 @@ pub fn summarise(output: &LocalizeOutput, model: &str, arch: &str, tracking: boo
             encode_ms: stage(|f| f.refined.result.encode_ms),
             iterate_ms: stage(|f| f.refined.result.iterate_ms),
             pnp_ms: stage(|f| f.refined.result.pnp_ms),
+            probe_ms: stage(|f| f.probe_ms),
         },
         init_median_trans_cm: median(&init(|e| e.translation_cm)),
         init_median_rot_deg: median(&init(|e| e.rotation_deg)),
@@ -136,11 +145,13 @@ pub fn summarise(output: &LocalizeOutput, model: &str, arch: &str, tracking: boo
         epe_median: median(&frames.iter().map(|f| f.refined.result.epe).collect::<Vec<_>>()),
         locked: tracking.then_some(output.lost_at.is_none()),
         lost_at: output.lost_at,
+        median_contraction: (!contractions.is_empty()).then(|| median(&contractions)),
+        lock: output.lock,
     }
 }
 
 /// The columns of `errors.csv`.
-pub const ERROR_COLUMNS: [&str; 17] = [
+pub const ERROR_COLUMNS: [&str; 20] = [
     "id",
     "timestamp_s",
     "status",
@@ -158,6 +169,9 @@ pub const ERROR_COLUMNS: [&str; 17] = [
     "encode_ms",
     "iterate_ms",
     "pnp_ms",
+    "probe_rot_ratio",
+    "probe_trans_ratio",
+    "probe_ms",
 ];
 
 fn cell(v: f64) -> String {
@@ -194,6 +208,9 @@ pub fn write_errors_csv(path: &Path, frames: &[&LocalizedFrame]) -> Result<()> {
             cell(r.encode_ms),
             cell(r.iterate_ms),
             cell(r.pnp_ms),
+            f.convergence.map_or(String::new(), |c| cell(c.rotation_ratio)),
+            f.convergence.map_or(String::new(), |c| cell(c.translation_ratio)),
+            cell(f.probe_ms),
         ])
         .map_err(csv_err(path))?;
     }

@@ -20,7 +20,7 @@ use serde::Serialize;
 use crate::error::{LocalizeError, Result};
 use crate::model::Model;
 use crate::refine::{FrameRefiner, RefineOptions, Refined};
-use crate::track::{ConstantVelocity, FrameVerdict, LockMonitor, LockOptions};
+use crate::track::{ConstantVelocity, Convergence, FrameVerdict, LockMonitor, LockOptions, Probe};
 
 /// Where the initial poses come from.
 #[derive(Clone, Debug)]
@@ -107,6 +107,11 @@ pub struct LocalizedFrame {
     /// The job's pose of the frame, `cam_from_cam0`: the refined pose, or in tracking the
     /// prediction where the refinement was not trusted; `None` for a failed frame.
     pub pose: Option<Isometry3<f64>>,
+    /// Tracking: what the convergence probe measured, when the frame was probed and both
+    /// refinements gave a pose.
+    pub convergence: Option<Convergence>,
+    /// Time of the probe's second refinement, ms (0 when not probed).
+    pub probe_ms: f64,
 }
 
 /// Everything the job produced.
@@ -126,6 +131,8 @@ pub struct LocalizeOutput {
     pub seconds: f64,
     /// Tracking: the GT id where the lock was lost.
     pub lost_at: Option<usize>,
+    /// Tracking: the lock test's settings.
+    pub lock: Option<LockOptions>,
 }
 
 /// Opens the sequence of `request` with the model card's map crop and event frames.
@@ -227,14 +234,35 @@ pub fn localize(
                 None => motion.predict(frames.sequence.poses.ts_us[*id]).expect("tracking starts with a given pose"),
             };
             let keep = request.keep_iterations_of.contains(id);
+            // The probe needs the event frame a second time, and only when the first
+            // refinement gave a pose.
+            let probed = tracking.is_some_and(|lock| lock.probes(k));
+            let probe_events = probed.then(|| event_frame.clone());
             let refined = refiner.refine(*id, &init_from_cam0, t_us, event_frame, keep)?;
             let r = &refined.result;
+            let probe_started = Instant::now();
+            let probe = match (tracking, probe_events, &r.refined_from_cam0) {
+                (Some(lock), Some(events), Some(first)) => {
+                    let offset = lock.probe_offset(*id);
+                    let second = refiner.refine(*id, &(offset * init_from_cam0), t_us, events, false)?;
+                    match (&second.result.refined_from_cam0, &second.result.failure) {
+                        (Some(pose), _) => Probe::Measured(Convergence::measure(first, pose, &offset)),
+                        (None, reason) => Probe::Failed(reason.clone().unwrap_or_else(|| "Flow2Pose found no pose".into())),
+                    }
+                }
+                _ => Probe::Skipped,
+            };
+            let probe_ms = if matches!(probe, Probe::Skipped) { 0.0 } else { probe_started.elapsed().as_secs_f64() * 1e3 };
+            let convergence = match &probe {
+                Probe::Measured(c) => Some(*c),
+                _ => None,
+            };
             let (status, pose) = match monitor.as_mut() {
                 None => match &r.failure {
                     None => (FrameStatus::Refined, r.refined_from_cam0),
                     Some(reason) => (FrameStatus::Failed(reason.clone()), None),
                 },
-                Some(m) => match m.judge(&init_from_cam0, r.refined_from_cam0.as_ref(), r.failure.as_deref(), r.matches, r.inliers) {
+                Some(m) => match m.judge(&init_from_cam0, r.refined_from_cam0.as_ref(), r.failure.as_deref(), r.matches, r.inliers, &probe) {
                     FrameVerdict::Locked => (FrameStatus::Locked, r.refined_from_cam0),
                     FrameVerdict::Coasting(reason) => (FrameStatus::Coasting(reason), Some(init_from_cam0)),
                     FrameVerdict::Lost(reason) => (FrameStatus::Lost(reason), Some(init_from_cam0)),
@@ -244,7 +272,7 @@ pub fn localize(
                 motion.accept(refined.ts_us, p);
             }
             let lost = matches!(status, FrameStatus::Lost(_));
-            let frame = LocalizedFrame { refined, status, pose };
+            let frame = LocalizedFrame { refined, status, pose, convergence, probe_ms };
             on_frame(k + 1, total, &frame);
             out.push(frame);
             if lost {
@@ -262,5 +290,6 @@ pub fn localize(
         frames: out,
         seconds: started.elapsed().as_secs_f64(),
         lost_at,
+        lock: tracking,
     })
 }

@@ -2,8 +2,18 @@
 //! constant-velocity model, is the next frame's initial pose, and a [`LockMonitor`] tells a
 //! refinement that can be trusted from one that cannot, so that a lost track is reported
 //! instead of drifting silently. Neither the paper nor the official code evaluates this loop.
+//!
+//! What a refinement reports about itself (inliers, the size of its correction) cannot tell a
+//! network that pulls the pose to the truth from one that barely moves it: both give smooth,
+//! rigid-consistent flows. The *convergence probe* can: the frame is refined a second time from
+//! a start moved by a fixed offset, and the two refined poses are compared. A network that
+//! localises brings both starts to the same pose (their separation shrinks to noise); one that
+//! does not keeps them as far apart as they started. The ratio of the two separations is
+//! measured from the sensor data alone, and a track whose refinements stop contracting is
+//! reported lost instead of drifting on.
 
-use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
+use rand::{RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};
 
 /// The constant-velocity motion model over camera poses `cam_from_cam0`.
@@ -67,14 +77,104 @@ pub struct LockOptions {
     pub max_correction_deg: f64,
     /// Largest correction of the predicted pose, metres.
     pub max_correction_m: f64,
-    /// Untrusted frames in a row after which the lock is lost and tracking stops.
+    /// Untrusted frames in a row after which the lock is lost and tracking stops (counted
+    /// apart for the probe: failed probes in a row).
     pub lost_after: usize,
+    /// The convergence probe runs on every `probe_every`-th frame of the track, its first
+    /// included (0: never). Each probe costs a second refinement of its frame.
+    pub probe_every: usize,
+    /// The probe's second start: the first rotated by this angle, degrees (about an axis drawn
+    /// per frame)…
+    pub probe_deg: f64,
+    /// …and moved by this distance, metres (in a direction drawn per frame).
+    pub probe_m: f64,
+    /// Largest separation of the two refined poses, as a fraction of the starts' separation
+    /// (rotation and translation each), of a converging refinement: 0 for a perfect
+    /// localiser, 1 for one that leaves its initial pose as it is.
+    pub max_contraction: f64,
 }
 
 impl Default for LockOptions {
     fn default() -> Self {
-        LockOptions { min_inliers: 30, min_inlier_ratio: 0.1, max_correction_deg: 10.0, max_correction_m: 1.0, lost_after: 3 }
+        LockOptions {
+            min_inliers: 30,
+            min_inlier_ratio: 0.1,
+            max_correction_deg: 10.0,
+            max_correction_m: 1.0,
+            lost_after: 3,
+            probe_every: 1,
+            probe_deg: 2.0,
+            probe_m: 0.2,
+            max_contraction: 0.5,
+        }
     }
+}
+
+impl LockOptions {
+    /// Whether the `k`-th frame of the track (0 = its first) is probed.
+    pub fn probes(&self, k: usize) -> bool {
+        self.probe_every > 0 && k % self.probe_every == 0
+    }
+
+    /// The probe's offset for GT frame `id`, applied on the left of the first start
+    /// (`second = offset · first`): `probe_deg` about, and `probe_m` along, unit directions
+    /// drawn from a generator seeded by `id`, so that a rerun probes alike.
+    pub fn probe_offset(&self, id: usize) -> Isometry3<f64> {
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(0x9e37_79b9_7f4a_7c15 ^ id as u64);
+        let mut direction = || loop {
+            let v = Vector3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+            let n = v.norm();
+            if n > 0.1 && n <= 1.0 {
+                break Unit::new_normalize(v);
+            }
+        };
+        let axis = direction();
+        let along = direction();
+        Isometry3::from_parts(
+            Translation3::from(along.into_inner() * self.probe_m),
+            UnitQuaternion::from_axis_angle(&axis, self.probe_deg.to_radians()),
+        )
+    }
+}
+
+/// What the convergence probe measured on one frame: the separation of the two refined
+/// poses over that of their starts.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Convergence {
+    /// Rotation between the two refined poses over the probe's angle.
+    pub rotation_ratio: f64,
+    /// Translation between them over the probe's distance.
+    pub translation_ratio: f64,
+}
+
+impl Convergence {
+    /// The ratios of `second` (refined from `offset · first start`) against `first`
+    /// (refined from the first start). A refinement that leaves both starts alone gives 1
+    /// and 1; one that brings both to the same pose gives 0 and 0.
+    pub fn measure(first: &Isometry3<f64>, second: &Isometry3<f64>, offset: &Isometry3<f64>) -> Self {
+        let apart = second * first.inverse();
+        let ratio = |now: f64, then: f64| if then > 0.0 { now / then } else { 0.0 };
+        Convergence {
+            rotation_ratio: ratio(apart.rotation.angle(), offset.rotation.angle()),
+            translation_ratio: ratio(apart.translation.vector.norm(), offset.translation.vector.norm()),
+        }
+    }
+
+    /// The larger of the two ratios.
+    pub fn worst(&self) -> f64 {
+        self.rotation_ratio.max(self.translation_ratio)
+    }
+}
+
+/// The probe of one frame, as the monitor sees it.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Probe {
+    /// Not probed.
+    Skipped,
+    /// Both refinements gave a pose.
+    Measured(Convergence),
+    /// The second refinement gave none (its reason).
+    Failed(String),
 }
 
 /// What the monitor made of one frame.
@@ -93,16 +193,19 @@ pub enum FrameVerdict {
 pub struct LockMonitor {
     options: LockOptions,
     bad_in_a_row: usize,
+    failed_probes_in_a_row: usize,
 }
 
 impl LockMonitor {
     /// A monitor with `options`.
     pub fn new(options: LockOptions) -> Self {
-        LockMonitor { options, bad_in_a_row: 0 }
+        LockMonitor { options, bad_in_a_row: 0, failed_probes_in_a_row: 0 }
     }
 
     /// Judges one frame: `refined` is Flow2Pose's pose (None on failure, with `failure` its
-    /// reason), `predicted` the initial pose it corrected, `matches` and `inliers` its counts.
+    /// reason), `predicted` the initial pose it corrected, `matches` and `inliers` its counts,
+    /// `probe` the convergence probe's outcome. Failed probes are counted in a row of their
+    /// own, so that frames between probes cannot hide a refinement that does not converge.
     pub fn judge(
         &mut self,
         predicted: &Isometry3<f64>,
@@ -110,8 +213,28 @@ impl LockMonitor {
         failure: Option<&str>,
         matches: usize,
         inliers: usize,
+        probe: &Probe,
     ) -> FrameVerdict {
         let o = &self.options;
+        let probe_reason = match probe {
+            Probe::Skipped => None,
+            Probe::Failed(why) => Some(format!("the probe's second refinement failed ({why})")),
+            Probe::Measured(c) if c.worst() > o.max_contraction => Some(format!(
+                "the refinement does not converge: starts {}° / {} m apart end {:.2}° / {:.3} m apart (ratio {:.2}, above {})",
+                o.probe_deg,
+                o.probe_m,
+                c.rotation_ratio * o.probe_deg,
+                c.translation_ratio * o.probe_m,
+                c.worst(),
+                o.max_contraction
+            )),
+            Probe::Measured(_) => None,
+        };
+        match (probe, &probe_reason) {
+            (Probe::Skipped, _) => {}
+            (_, Some(_)) => self.failed_probes_in_a_row += 1,
+            (_, None) => self.failed_probes_in_a_row = 0,
+        }
         let reason = match refined {
             None => Some(failure.unwrap_or("Flow2Pose found no pose").to_string()),
             Some(pose) => {
@@ -126,7 +249,7 @@ impl LockMonitor {
                 } else if deg > o.max_correction_deg || metres > o.max_correction_m {
                     Some(format!("correction of {deg:.2}° / {metres:.3} m (beyond {}° / {} m)", o.max_correction_deg, o.max_correction_m))
                 } else {
-                    None
+                    probe_reason
                 }
             }
         };
@@ -137,7 +260,12 @@ impl LockMonitor {
             }
             Some(reason) => {
                 self.bad_in_a_row += 1;
-                if self.bad_in_a_row >= o.lost_after.max(1) { FrameVerdict::Lost(reason) } else { FrameVerdict::Coasting(reason) }
+                let lost_after = o.lost_after.max(1);
+                if self.bad_in_a_row >= lost_after || self.failed_probes_in_a_row >= lost_after {
+                    FrameVerdict::Lost(reason)
+                } else {
+                    FrameVerdict::Coasting(reason)
+                }
             }
         }
     }
@@ -177,15 +305,66 @@ mod tests {
         let predicted = pose([0.0; 3], [0.0; 3]);
         let near = pose([0.05, 0.0, 0.0], [0.0, 0.01, 0.0]);
         let far = pose([2.0, 0.0, 0.0], [0.0, 0.0, 0.0]);
-        assert_eq!(m.judge(&predicted, Some(&near), None, 1000, 500), FrameVerdict::Locked);
-        assert!(matches!(m.judge(&predicted, Some(&far), None, 1000, 500), FrameVerdict::Coasting(r) if r.contains("correction")));
-        assert!(matches!(m.judge(&predicted, Some(&near), None, 1000, 20), FrameVerdict::Coasting(r) if r.contains("20 inliers")));
-        assert!(matches!(m.judge(&predicted, None, Some("3 matches"), 3, 0), FrameVerdict::Lost(r) if r == "3 matches"));
+        assert_eq!(m.judge(&predicted, Some(&near), None, 1000, 500, &Probe::Skipped), FrameVerdict::Locked);
+        assert!(matches!(m.judge(&predicted, Some(&far), None, 1000, 500, &Probe::Skipped), FrameVerdict::Coasting(r) if r.contains("correction")));
+        assert!(matches!(m.judge(&predicted, Some(&near), None, 1000, 20, &Probe::Skipped), FrameVerdict::Coasting(r) if r.contains("20 inliers")));
+        assert!(matches!(m.judge(&predicted, None, Some("3 matches"), 3, 0, &Probe::Skipped), FrameVerdict::Lost(r) if r == "3 matches"));
         // A trusted frame resets the count.
         let mut m = LockMonitor::new(LockOptions::default());
         for _ in 0..5 {
-            assert!(matches!(m.judge(&predicted, Some(&near), None, 1000, 50), FrameVerdict::Coasting(r) if r.contains("ratio")));
-            assert_eq!(m.judge(&predicted, Some(&near), None, 1000, 500), FrameVerdict::Locked);
+            assert!(matches!(m.judge(&predicted, Some(&near), None, 1000, 50, &Probe::Skipped), FrameVerdict::Coasting(r) if r.contains("ratio")));
+            assert_eq!(m.judge(&predicted, Some(&near), None, 1000, 500, &Probe::Skipped), FrameVerdict::Locked);
+        }
+    }
+
+    #[test]
+    fn the_probe_measures_how_far_two_starts_stay_apart() {
+        let o = LockOptions::default();
+        let offset = o.probe_offset(7);
+        assert!((offset.rotation.angle().to_degrees() - o.probe_deg).abs() < 1e-9);
+        assert!((offset.translation.vector.norm() - o.probe_m).abs() < 1e-12);
+        assert_eq!(offset, o.probe_offset(7), "the offset is a function of the frame");
+        assert_ne!(offset, o.probe_offset(8));
+        let start = pose([0.3, -0.1, 0.2], [0.02, -0.04, 0.1]);
+        let second_start = offset * start;
+        // A refinement that does nothing keeps the starts apart: ratios 1.
+        let idle = Convergence::measure(&start, &second_start, &offset);
+        assert!((idle.rotation_ratio - 1.0).abs() < 1e-9 && (idle.translation_ratio - 1.0).abs() < 1e-9, "{idle:?}");
+        // One that reaches the same pose from both: ratios 0.
+        let truth = pose([0.25, -0.12, 0.22], [0.0, -0.05, 0.11]);
+        assert!(Convergence::measure(&truth, &truth, &offset).worst() < 1e-12);
+        // One that removes a fraction f of every error keeps (1 − f) of the separation.
+        let pull = |p: &Isometry3<f64>, f: f64| scale_motion(&(truth * p.inverse()), f) * p;
+        let c = Convergence::measure(&pull(&start, 0.8), &pull(&second_start, 0.8), &offset);
+        assert!((c.rotation_ratio - 0.2).abs() < 0.02 && (c.translation_ratio - 0.2).abs() < 0.05, "{c:?}");
+    }
+
+    #[test]
+    fn refinements_that_do_not_converge_lose_the_lock_even_between_probes() {
+        let o = LockOptions { probe_every: 2, ..LockOptions::default() };
+        assert!(o.probes(0) && !o.probes(1) && o.probes(2));
+        let mut m = LockMonitor::new(o);
+        let predicted = pose([0.0; 3], [0.0; 3]);
+        let near = pose([0.05, 0.0, 0.0], [0.0, 0.01, 0.0]);
+        let idle = Probe::Measured(Convergence { rotation_ratio: 0.95, translation_ratio: 0.7 });
+        let pulled = Probe::Measured(Convergence { rotation_ratio: 0.1, translation_ratio: 0.3 });
+        assert_eq!(m.judge(&predicted, Some(&near), None, 1000, 500, &pulled), FrameVerdict::Locked);
+        // Idle probes on every second frame, trusted frames between them: the third idle
+        // probe in a row loses the lock although no two untrusted frames were adjacent.
+        for round in 0..3 {
+            let verdict = m.judge(&predicted, Some(&near), None, 1000, 500, &idle);
+            match round {
+                2 => assert!(matches!(&verdict, FrameVerdict::Lost(r) if r.contains("does not converge") && r.contains("0.95")), "{verdict:?}"),
+                _ => assert!(matches!(&verdict, FrameVerdict::Coasting(r) if r.contains("does not converge")), "{verdict:?}"),
+            }
+            assert_eq!(m.judge(&predicted, Some(&near), None, 1000, 500, &Probe::Skipped), FrameVerdict::Locked);
+        }
+        // A converging probe resets the probe count.
+        let mut m = LockMonitor::new(o);
+        for _ in 0..4 {
+            assert!(matches!(m.judge(&predicted, Some(&near), None, 1000, 500, &idle), FrameVerdict::Coasting(_)));
+            assert!(matches!(m.judge(&predicted, Some(&near), None, 1000, 500, &Probe::Failed("2 matches".into())), FrameVerdict::Coasting(r) if r.contains("2 matches")));
+            assert_eq!(m.judge(&predicted, Some(&near), None, 1000, 500, &pulled), FrameVerdict::Locked);
         }
     }
 }

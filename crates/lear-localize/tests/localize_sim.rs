@@ -117,7 +117,7 @@ fn tracking_with_an_untrained_network_reports_the_loss_of_lock() {
     simulate_into(&seq_dir);
     let model = Model::load(&ModelSource::Path(lear_folder(dir.path(), &device)), &device).unwrap();
     // A strict monitor: no untrained correction is believed.
-    let lock = LockOptions { max_correction_deg: 0.01, max_correction_m: 0.001, lost_after: 2, ..LockOptions::default() };
+    let lock = LockOptions { max_correction_deg: 0.01, max_correction_m: 0.001, lost_after: 2, probe_every: 0, ..LockOptions::default() };
     let init = InitPoses::Track { start: None, range: PerturbationRange::default(), seed: 1, lock };
     let mut req = request(&seq_dir, init);
     req.refine.gt_flow = false;
@@ -135,6 +135,74 @@ fn tracking_with_an_untrained_network_reports_the_loss_of_lock() {
     assert!(close(&output.frames[1].pose.unwrap(), &first_init));
     let summary = summarise(&output, "m", "lear", true);
     assert_eq!((summary.locked, summary.lost_at), (Some(false), Some(2)));
+}
+
+/// What the refinement reports about itself can pass a network that does not localise; the
+/// convergence probe cannot be fooled so: with every other criterion switched off, a
+/// refinement that leaves its starts where they are is reported lost.
+#[test]
+fn the_convergence_probe_loses_the_lock_of_a_network_that_does_not_localise() {
+    let device = Device::flex();
+    let dir = tempfile::tempdir().unwrap();
+    let seq_dir = dir.path().join("seq");
+    simulate_into(&seq_dir);
+    let model = Model::load(&ModelSource::Path(lear_folder(dir.path(), &device)), &device).unwrap();
+    let lock = LockOptions { min_inliers: 0, min_inlier_ratio: 0.0, max_correction_deg: 180.0, max_correction_m: 1e6, lost_after: 2, ..LockOptions::default() };
+    let init = InitPoses::Track { start: None, range: PerturbationRange::default(), seed: 1, lock };
+    let mut req = request(&seq_dir, init);
+    // The zero flow is the network that does not localise at all (an untrained one's
+    // output depends on its random initialisation); sub-pixel Flow2Pose then gives back each
+    // start (the official matching drops pixels that do not move).
+    req.refine.flow_source = lear_train::eval::FlowSource::Zero;
+    req.refine.flow_match = lear_pnp::FlowMatchMode::SubPixel;
+    req.refine.gt_flow = false;
+    let frames = open_sequence(&req, &model).unwrap();
+    let output = localize(&model, &frames, &req, Path::new("--track"), &device, &mut |_, _, _| {}).unwrap();
+    let reasons: Vec<&str> = output.frames.iter().map(|f| f.status.reason()).collect();
+    assert_eq!(output.frames.len(), 2, "{reasons:?}");
+    assert!(reasons.iter().all(|r| r.contains("does not converge")), "{reasons:?}");
+    for f in &output.frames {
+        let c = f.convergence.unwrap();
+        assert!((c.rotation_ratio - 1.0).abs() < 0.1 && (c.translation_ratio - 1.0).abs() < 0.1, "{c:?}");
+    }
+    assert_eq!(output.lost_at, Some(2));
+    assert!(output.frames.iter().all(|f| f.probe_ms > 0.0));
+    let summary = summarise(&output, "m", "lear", true);
+    assert!(summary.median_contraction.is_some_and(|c| c > lock.max_contraction), "{:?}", summary.median_contraction);
+    assert_eq!(summary.lock, Some(lock));
+}
+
+/// The probe does not reject a refinement that localises: with the GT flow (Flow2Pose's upper
+/// bound), both starts refine to one pose and the track holds over the whole sequence.
+#[test]
+fn a_track_on_the_gt_flow_converges_and_stays_locked() {
+    let device = Device::flex();
+    let dir = tempfile::tempdir().unwrap();
+    let seq_dir = dir.path().join("seq");
+    simulate_into(&seq_dir);
+    let model = Model::load(&ModelSource::Path(lear_folder(dir.path(), &device)), &device).unwrap();
+    // The whole 96×72 event frame as input: a pixel spans about a degree here, so the GT
+    // flow, whole pixels, pins a pose to a few tenths of a degree (the truncation floor,
+    // lear-reference §8.1), and the probe's offset is made a few pixels.
+    let lock = LockOptions { probe_deg: 3.0, probe_m: 0.3, ..LockOptions::default() };
+    let init = InitPoses::Track { start: None, range: PerturbationRange::default(), seed: 1, lock };
+    let mut req = request(&seq_dir, init);
+    req.refine.flow_source = lear_train::eval::FlowSource::GroundTruth;
+    req.refine.size = Some((96, 72));
+    let frames = open_sequence(&req, &model).unwrap();
+    let output = localize(&model, &frames, &req, Path::new("--track"), &device, &mut |_, _, _| {}).unwrap();
+    let statuses: Vec<String> = output.frames.iter().map(|f| format!("{} {}", f.status.word(), f.status.reason())).collect();
+    assert_eq!(output.lost_at, None, "{statuses:?}");
+    assert_eq!(output.frames.len(), frames.len() - 2);
+    for f in &output.frames {
+        assert_eq!(f.status, FrameStatus::Locked, "{statuses:?}");
+        let c = f.convergence.expect("every frame is probed");
+        assert!(c.worst() < 0.3, "frame {}: {c:?}", f.refined.result.index);
+    }
+    let summary = summarise(&output, "m", "lear", true);
+    assert_eq!(summary.locked, Some(true));
+    // The bound the track held, from a first draw of up to 5° / 0.5 m.
+    assert!(summary.max_trans_cm < 5.0 && summary.max_rot_deg < 1.0, "{summary:?}");
 }
 
 #[test]

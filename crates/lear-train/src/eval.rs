@@ -48,6 +48,10 @@ pub enum FlowSource {
     /// and only the pixels with a GT flow are matched (elsewhere the GT says nothing, and a zero
     /// flow there would be a false match).
     GroundTruth,
+    /// No flow at all: the baseline whose EPE is the GT flow's own size, what the network's
+    /// EPE is to be read against. Sub-pixel Flow2Pose gives back the initial pose; the official
+    /// matching makes no match of a pixel that does not move (§8.1), so there it fails.
+    Zero,
 }
 
 impl FlowSource {
@@ -56,6 +60,7 @@ impl FlowSource {
         match self {
             FlowSource::Network => "network",
             FlowSource::GroundTruth => "ground truth",
+            FlowSource::Zero => "zero",
         }
     }
 }
@@ -173,7 +178,7 @@ pub type InferFn<'a> = dyn Fn(Tensor<4>, Tensor<4>, usize, bool) -> std::result:
 /// correction). A sample without GT flow gets a NaN EPE and still goes through Flow2Pose; one
 /// with GT flow but no non-zero GT pixel is flagged, as the official test skips it. With
 /// [`FlowSource::GroundTruth`] the network is not run (its times are NaN) and Flow2Pose reads
-/// the GT flow on the GT pixels.
+/// the GT flow on the GT pixels; with [`FlowSource::Zero`] neither runs the network.
 pub fn evaluate_sample(
     infer: &InferFn<'_>,
     arch: Arch,
@@ -191,6 +196,11 @@ pub fn evaluate_sample(
         FlowSource::GroundTruth => {
             let gt = sample.gt.as_ref().ok_or_else(|| bad("the ground-truth flow was asked for, but the sample has no GT".into()))?;
             let flow = channel_first(&gt.flow.data);
+            let kept = if keep { vec![flow.clone()] } else { Vec::new() };
+            (flow, kept, Vec::new(), f64::NAN, f64::NAN)
+        }
+        FlowSource::Zero => {
+            let flow = vec![0.0f32; 2 * h * w];
             let kept = if keep { vec![flow.clone()] } else { Vec::new() };
             (flow, kept, Vec::new(), f64::NAN, f64::NAN)
         }

@@ -154,6 +154,7 @@ fn run_with<M: FlowNet>(
     let label = match request.flow_source {
         FlowSource::Network => format!("{}, Flow2Pose {}", config.arch.name(), request.flow_match),
         FlowSource::GroundTruth => format!("ground-truth flow, Flow2Pose {}", request.flow_match),
+        FlowSource::Zero => format!("zero flow (the initial poses), Flow2Pose {}", request.flow_match),
     };
     let table = table(&label, &sequences, &summary);
 
