@@ -283,9 +283,7 @@ pub fn run(args: NetBenchArgs) -> anyhow::Result<()> {
     }
     if let Some(path) = &args.out {
         let text = toml::to_string_pretty(&report).context("serialising the report")?;
-        let tmp = path.with_extension("tmp");
-        std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
-        std::fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
+        lear_io::write_bytes(path, text.as_bytes()).with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(())
 }

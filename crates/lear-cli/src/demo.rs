@@ -39,6 +39,9 @@ pub struct DemoArgs {
     /// Flow2Pose's matching: official (the flow truncated to whole pixels) or subpixel.
     #[arg(long, default_value_t = lear_pnp::FlowMatchMode::default(), value_parser = crate::train::parse_flow2pose)]
     flow2pose: lear_pnp::FlowMatchMode,
+    /// Refinement passes per frame (as for `lear localize --passes`).
+    #[arg(long, default_value_t = 1)]
+    passes: usize,
     /// Backend and device.
     #[arg(long, value_enum, default_value_t = default_backend())]
     backend: Backend,
@@ -80,7 +83,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         name: Some(name),
         camera: lear_data::Camera::Left,
         init: InitPoses::Rows(rows),
-        refine: RefineOptions { gt_flow: true, flow_match: args.flow2pose, ..RefineOptions::default() },
+        refine: RefineOptions { gt_flow: true, flow_match: args.flow2pose, passes: args.passes, ..RefineOptions::default() },
         keep_iterations_of: figure,
     };
     let out = args.out.join("localize");

@@ -160,20 +160,6 @@ fn is_h5(path: &Path) -> bool {
     matches!(extension(path).as_str(), "h5" | "hdf5")
 }
 
-/// A sibling temp path; the caller renames it over `out` once complete.
-fn temp_path(out: &Path) -> PathBuf {
-    let name = out
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    out.with_file_name(format!(".{name}.tmp{}", std::process::id()))
-}
-
-fn commit(tmp: &Path, out: &Path) -> anyhow::Result<()> {
-    std::fs::rename(tmp, out)
-        .with_context(|| format!("moving {} to {}", tmp.display(), out.display()))
-}
-
 fn read_small(path: &Path) -> anyhow::Result<Events> {
     match extension(path).as_str() {
         "csv" => Ok(text_io::read_csv(path)?),
@@ -185,13 +171,13 @@ fn read_small(path: &Path) -> anyhow::Result<Events> {
     }
 }
 
-fn write_small(path: &Path, events: &Events, kind_of: &Path) -> anyhow::Result<()> {
-    match extension(kind_of).as_str() {
+fn write_small(path: &Path, events: &Events) -> anyhow::Result<()> {
+    match extension(path).as_str() {
         "csv" => Ok(text_io::write_csv(path, events)?),
         "npy" => Ok(text_io::write_npy(path, events)?),
         other => bail!(
             "{}: unknown event file type `.{other}` (expected .h5, .csv or .npy)",
-            kind_of.display()
+            path.display()
         ),
     }
 }
@@ -231,16 +217,16 @@ fn run_filter(a: FilterArgs) -> anyhow::Result<()> {
         .transpose()
         .context("--trail-us")?;
     let mut chain = FilterChain::new(width, height, stc, trail);
-    let tmp = temp_path(&a.output);
+    // Every writer below is atomic (lear-io): the output appears complete or not at all.
     let result = (|| -> anyhow::Result<()> {
         match &reader {
             Some(r) => {
                 // An .h5 output streams chunk by chunk; a CSV/npy output (small files) collects.
                 let mut writer = if is_h5(&a.output) {
                     Some(match r.layout() {
-                        Layout::Dsec => H5EventWriter::create_dsec(&tmp, r.t_offset_us())?,
+                        Layout::Dsec => H5EventWriter::create_dsec(&a.output, r.t_offset_us())?,
                         Layout::M3ed { camera } => {
-                            H5EventWriter::create_m3ed(&tmp, camera, width, height)?
+                            H5EventWriter::create_m3ed(&a.output, camera, width, height)?
                         }
                     })
                 } else {
@@ -266,7 +252,7 @@ fn run_filter(a: FilterArgs) -> anyhow::Result<()> {
                 match writer {
                     Some(w) => w.finish().context("writing the filtered events")?,
                     None => {
-                        write_small(&tmp, &out, &a.output).context("writing the filtered events")?
+                        write_small(&a.output, &out).context("writing the filtered events")?
                     }
                 }
             }
@@ -277,21 +263,17 @@ fn run_filter(a: FilterArgs) -> anyhow::Result<()> {
                     .filter_into(events.as_ref(), &mut out)
                     .map_err(|p| anyhow::anyhow!("{}: {p}", a.input.display()))?;
                 if is_h5(&a.output) {
-                    let mut w = H5EventWriter::create_m3ed(&tmp, "left", width, height)?;
+                    let mut w = H5EventWriter::create_m3ed(&a.output, "left", width, height)?;
                     w.append(out.as_ref())?;
                     w.finish()?;
                 } else {
-                    write_small(&tmp, &out, &a.output).context("writing the filtered events")?;
+                    write_small(&a.output, &out).context("writing the filtered events")?;
                 }
             }
         }
         Ok(())
     })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(e);
-    }
-    commit(&tmp, &a.output)?;
+    result?;
     let s = chain.stats();
     tracing::info!(
         input = s.input,
@@ -363,24 +345,20 @@ fn run_frame(a: FrameArgs) -> anyhow::Result<()> {
         binarise: a.bin,
         no_quantise: false,
     };
-    let tmp = temp_path(&a.out);
+    // Both writers are atomic (lear-io).
     let written = match extension(&a.out).as_str() {
         "npy" => {
             let normalised = (a.normalise || a.bin).then(|| normalise(&frame, norm));
-            text_io::write_frame_npy(&tmp, normalised.as_ref().unwrap_or(&frame))
+            text_io::write_frame_npy(&a.out, normalised.as_ref().unwrap_or(&frame))
                 .map_err(anyhow::Error::from)
         }
-        "png" => write_png(&tmp, &frame, norm, matches!(a.repr, Repr::Voxel)),
+        "png" => write_png(&a.out, &frame, norm, matches!(a.repr, Repr::Voxel)),
         other => Err(anyhow::anyhow!(
             "{}: unknown frame type `.{other}` (expected .npy or .png)",
             a.out.display()
         )),
     };
-    if let Err(e) = written {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(e.context(format!("writing {}", a.out.display())));
-    }
-    commit(&tmp, &a.out)?;
+    written.map_err(|e| e.context(format!("writing {}", a.out.display())))?;
     tracing::info!(
         events = events.len(),
         "wrote {} ({}×{}×{})",
@@ -427,7 +405,7 @@ fn write_png(
             *px = image::Rgb([on, 0, off]);
         }
     }
-    img.save_with_format(path, image::ImageFormat::Png)
+    lear_io::write_with(path, |part| img.save_with_format(part, image::ImageFormat::Png).map_err(std::io::Error::other))
         .with_context(|| format!("encoding {}", path.display()))
 }
 

@@ -77,6 +77,10 @@ pub struct LocalizeArgs {
     /// Also build the GT flow of every frame and report the EPE.
     #[arg(long)]
     pub epe: bool,
+    /// Refinement passes per frame: each after the first starts from the pose of the one
+    /// before, its local map and depth input rebuilt there (1: the paper's single pass).
+    #[arg(long, default_value_t = 1)]
+    pub passes: usize,
     /// Refine with the ground-truth flow instead of the network's (no network is run): the
     /// upper bound of Flow2Pose and of tracking on this sequence.
     #[arg(long)]
@@ -147,6 +151,7 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
     let model = Model::load(&args.model, &device).context("loading the model")?;
     let refine = RefineOptions { iters: args.iters, size: args.size.as_deref().map(parse_size).transpose()?, gt_flow: args.epe,
         flow_match: args.flow2pose,
+        passes: args.passes,
         flow_source: if args.gt_flow { lear_train::eval::FlowSource::GroundTruth } else { lear_train::eval::FlowSource::Network },
         ..RefineOptions::default()
     };
@@ -211,7 +216,7 @@ pub(crate) fn print_summary(output: &LocalizeOutput, s: &LocalizeSummary) {
     println!("  initial        {:>9.2} cm {:>9.3}° {:>9.2} cm {:>9.3}°", s.init_median_trans_cm, s.init_median_rot_deg, s.init_mean_trans_cm, s.init_mean_rot_deg);
     println!("  refined        {:>9.2} cm {:>9.3}° {:>9.2} cm {:>9.3}°", s.median_trans_cm, s.median_rot_deg, s.mean_trans_cm, s.mean_rot_deg);
     if s.epe_median.is_finite() {
-        println!("  EPE (median of frame means) {:.2} px", s.epe_median);
+        println!("  EPE (median of frame means) {:.2} px; a zero flow's {:.2} px", s.epe_median, s.zero_flow_epe_median);
     }
     println!(
         "  {:.2} frames/s over {:.1} s; per frame: input {:.0} ms, encoding {:.0} ms, iterations {:.0} ms, Flow2Pose {:.0} ms",

@@ -111,11 +111,6 @@ pub fn run(args: PnpArgs) -> anyhow::Result<()> {
 }
 
 fn write_atomically(path: &Path, text: &str) -> anyhow::Result<()> {
-    let file_name = path.file_name().with_context(|| format!("--out {} has no file name", path.display()))?;
-    let mut tmp_name = file_name.to_os_string();
-    tmp_name.push(".tmp");
-    let tmp = path.with_file_name(tmp_name);
-    std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
-    Ok(())
+    path.file_name().with_context(|| format!("--out {} has no file name", path.display()))?;
+    lear_io::write_bytes(path, text.as_bytes()).with_context(|| format!("writing {}", path.display()))
 }

@@ -37,9 +37,8 @@ pub fn write_sample_preview(path: &Path, samples: &[Sample]) -> anyhow::Result<(
             }
         }
     }
-    let tmp = path.with_extension("png.tmp");
-    img.save_with_format(&tmp, image::ImageFormat::Png).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("moving {} into place", path.display()))
+    lear_io::write_with(path, |part| img.save_with_format(part, image::ImageFormat::Png).map_err(std::io::Error::other))
+        .with_context(|| format!("writing {}", path.display()))
 }
 
 /// Hue from an angle (radians), value from a fraction in [0, 1] (brightened so short flows show).

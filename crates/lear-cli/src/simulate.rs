@@ -52,11 +52,9 @@ fn read_config(path: Option<&Path>) -> anyhow::Result<SimConfig> {
     toml::from_str(&text).with_context(|| format!("parsing simulator settings {}", path.display()))
 }
 
-/// Writes `bytes` to `path` through a temporary file and a rename.
+/// Writes `bytes` to `path` atomically (lear-io).
 fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("moving {} into place", path.display()))
+    lear_io::write_bytes(path, bytes).with_context(|| format!("writing {}", path.display()))
 }
 
 /// Runs `lear simulate`.
@@ -103,9 +101,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     bar.finish_and_clear();
     if let Some(img) = preview_image(&seq) {
         let png = args.out.join(format!("{name}_preview.png"));
-        let tmp = png.with_extension("tmp.png");
-        img.save(&tmp).with_context(|| format!("writing {}", tmp.display()))?;
-        std::fs::rename(&tmp, &png).with_context(|| format!("moving {} into place", png.display()))?;
+        lear_io::write_with(&png, |part| img.save(part).map_err(std::io::Error::other)).with_context(|| format!("writing {}", png.display()))?;
     }
     tracing::info!(
         events = seq.event_count,

@@ -134,7 +134,7 @@ fn filter_keeps_the_golden_events_through_every_format() {
         (2 * 720 * 1280 * 4..2 * 720 * 1280 * 4 + 256).contains(&len),
         "{len}"
     );
-    assert!(!d.join(".c.npy.tmp").exists());
+    assert!(!lear_io::part_path(&d.join("c.npy")).exists());
 }
 
 #[test]

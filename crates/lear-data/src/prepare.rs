@@ -88,6 +88,8 @@ pub fn prepare(frames: &dyn FrameSource, out_dir: &Path, threads: usize, progres
     let out = out_dir.join(prepared::file_name(&name, camera));
     let parts_dir = out_dir.join(format!("{name}_{}.parts", camera.name()));
     std::fs::create_dir_all(&parts_dir).map_err(io_err("create the folder", &parts_dir))?;
+    // Frames a killed run was writing: rebuilt below, their parts removed first.
+    lear_io::remove_stale_parts(&parts_dir).map_err(io_err("clean", &parts_dir))?;
 
     let todo = frames.frame_indices();
     let total = todo.len();
@@ -104,9 +106,7 @@ pub fn prepare(frames: &dyn FrameSource, out_dir: &Path, threads: usize, progres
                     true
                 }
                 Err(e @ (DataError::Frame { .. } | DataError::Events(_))) => {
-                    let tmp = skip.with_extension("txt.tmp");
-                    std::fs::write(&tmp, e.to_string()).map_err(io_err("write", &tmp))?;
-                    std::fs::rename(&tmp, &skip).map_err(io_err("rename into place", &skip))?;
+                    lear_io::write_bytes(&skip, e.to_string().as_bytes()).map_err(io_err("write", &skip))?;
                     false
                 }
                 Err(e) => return Err(e),

@@ -64,10 +64,9 @@ fn row_major(pose: &Isometry3<f64>) -> Vec<f64> {
     (0..4).flat_map(|r| (0..4).map(move |c| m[(r, c)])).collect()
 }
 
+/// The name a file is written under until it is complete (lear-io's part name).
 fn temp_name(path: &Path) -> PathBuf {
-    let mut name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
-    name.push(".tmp");
-    path.with_file_name(name)
+    lear_io::part_path(path)
 }
 
 /// Writes `frame` as one part file (atomically: temporary name, then rename).

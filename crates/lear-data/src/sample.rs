@@ -119,6 +119,22 @@ pub fn build_sample(frame: &Frame, perturbation: &Perturbation, crop: CropWindow
     if !(opts.max_depth_m.is_finite() && opts.max_depth_m > 0.0) {
         return Err(bad(format!("max depth {} m", opts.max_depth_m)));
     }
+    // NaN or ∞ enters here or nowhere: a prepared file edited by hand, a reader's bug. Past
+    // this point it would surface as a NaN loss steps later, with no frame to blame.
+    let nonfinite = ev.data.iter().filter(|v| !v.is_finite()).count();
+    if nonfinite > 0 {
+        return Err(bad(format!("the event frame has {nonfinite} values that are not finite (NaN or ∞)")));
+    }
+    let pose = [perturbation.tx, perturbation.ty, perturbation.tz, perturbation.rx, perturbation.ry, perturbation.rz];
+    if !pose.iter().all(|v| v.is_finite()) {
+        return Err(bad(format!("the initial pose's perturbation {pose:?} is not finite")));
+    }
+    if !frame.cam_from_cam0.to_homogeneous().iter().all(|v| v.is_finite()) {
+        return Err(bad("the GT pose is not finite".into()));
+    }
+    if let Some(k) = frame.points.iter().position(|p| !p.coords.iter().all(|c| c.is_finite())) {
+        return Err(bad(format!("local-map point {k} is not finite: {:?}", frame.points[k].coords.as_slice())));
+    }
     let init_from_gt = perturbation.init_from_gt();
     let occlusion = opts.occlusion();
     let events = normalise(ev, NormaliseOptions { binarise: opts.binarise_events, no_quantise: false });

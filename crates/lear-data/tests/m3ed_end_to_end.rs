@@ -89,6 +89,20 @@ fn gt_flow_moves_depth_pixels_onto_the_gt_projection() {
     assert_eq!(with_flow, gt.flow_owners);
     assert!(with_flow as f64 > 0.5 * depth_pixels as f64, "{with_flow} flow pixels of {depth_pixels} depth pixels");
     assert!(gt.edge_mask.data.iter().any(|&e| e), "no GT edge pixel");
+
+    // NaN or ∞ is stopped where it enters, with the sequence and the frame named.
+    let named = |e: lear_data::DataError, what: &str| {
+        let e = e.to_string();
+        assert!(e.contains(SEQ) && e.contains("frame 3") && e.contains(what), "{e}");
+    };
+    let mut bad = frame.clone();
+    bad.event_frame.data[10] = f32::INFINITY;
+    named(build_sample(&bad, &p, crop, &sample_opts(), Targets::Training).unwrap_err(), "event frame has 1 values that are not finite");
+    let mut bad = frame.clone();
+    bad.points[5].y = f32::NAN;
+    named(build_sample(&bad, &p, crop, &sample_opts(), Targets::None).unwrap_err(), "point 5 is not finite");
+    let nan_pose = Perturbation { rx: f64::NAN, ..p };
+    named(build_sample(&frame, &nan_pose, crop, &sample_opts(), Targets::None).unwrap_err(), "perturbation");
 }
 
 /// prepare → dataset → loader: the prepared frames equal freshly built ones, splits follow the
@@ -223,9 +237,11 @@ fn resumed_prepare_gives_the_same_file() {
         let (f, st) = frames.frame(n).unwrap();
         write_part(&parts.join(format!("frame_{n:05}.h5")), &f, st.window_events, st.filtered_events).unwrap();
     }
-    std::fs::write(parts.join("frame_00003.h5.tmp"), b"half a file").unwrap();
+    // What a kill in the middle of writing frame 3 leaves (lear-io's part name).
+    std::fs::write(lear_io::part_path(&parts.join("frame_00003.h5")), b"half a file").unwrap();
     let resumed = prepare_m3ed(&files, b.path(), &opts(), &|_, _| {}).unwrap();
     assert_eq!(resumed.built, 3);
+    assert!(std::fs::read_dir(b.path()).unwrap().all(|e| !lear_io::is_part(&e.unwrap().path())), "a part is left");
     assert!(!parts.exists(), "the parts folder is removed after packing");
     let bytes = |p: &PathBuf| std::fs::read(p).unwrap();
     assert_eq!(bytes(&full.out), bytes(&resumed.out), "resumed file differs from the uninterrupted one");

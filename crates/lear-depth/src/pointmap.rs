@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::Point3;
 
+mod lzf;
 mod npy;
 mod ply;
 
@@ -206,8 +207,9 @@ fn header_lines<'a>(
 // ---------------------------------------------------------------------------------------------
 // PCD
 
-/// Reads a PCD file (`DATA ascii` or `DATA binary`; v0.5–0.7 headers; any field set that holds
-/// `x`, `y`, `z`). `binary_compressed` is rejected with an error naming it.
+/// Reads a PCD file (`DATA ascii`, `binary` or `binary_compressed`, PCL's LZF-compressed
+/// column-major layout; v0.5–0.7 headers; any field set that holds `x`, `y`, `z`). Counts in
+/// the header are checked against the file's size before anything is allocated.
 pub fn read_pcd(path: &Path) -> Result<PointMap, PointMapError> {
     let bytes = read_bytes(path)?;
     let (lines, data_start) = header_lines(path, &bytes, |l| l.starts_with("DATA"))?;
@@ -270,7 +272,7 @@ pub fn read_pcd(path: &Path) -> Result<PointMap, PointMapError> {
     }
     let n = match (points, width_height) {
         (Some(n), _) => n,
-        (None, (Some(w), Some(h))) => w * h,
+        (None, (Some(w), Some(h))) => w.checked_mul(h).ok_or_else(|| format_err(path, format!("header: WIDTH {w} × HEIGHT {h} overflows")))?,
         _ => {
             return Err(format_err(
                 path,
@@ -295,11 +297,12 @@ pub fn read_pcd(path: &Path) -> Result<PointMap, PointMapError> {
     let mut value_index = Vec::with_capacity(fields.len());
     let mut byte_offset = Vec::with_capacity(fields.len());
     let (mut vi, mut bo) = (0usize, 0usize);
+    let too_big = || format_err(path, "header: COUNT × SIZE overflows");
     for k in 0..fields.len() {
         value_index.push(vi);
         byte_offset.push(bo);
-        vi += counts[k];
-        bo += counts[k] * sizes[k];
+        vi = vi.checked_add(counts[k]).ok_or_else(too_big)?;
+        bo = counts[k].checked_mul(sizes[k]).and_then(|b| bo.checked_add(b)).ok_or_else(too_big)?;
     }
     let (values_per_point, record_size) = (vi, bo);
     let find = |name: &str| {
@@ -311,19 +314,46 @@ pub fn read_pcd(path: &Path) -> Result<PointMap, PointMapError> {
         })
     };
     let xyz = [find("x")?, find("y")?, find("z")?];
+    let body = &bytes[data_start..];
+    // No allocation sized by the header alone: at most one point per byte that could hold one.
     let mut map = PointMap {
-        points: Vec::with_capacity(n),
+        points: Vec::with_capacity(n.min(body.len() / record_size.max(1)).min(body.len())),
         skipped_non_finite: 0,
     };
+    let data_bytes = n.checked_mul(record_size).ok_or_else(|| format_err(path, format!("header: {n} points of {record_size} bytes overflow")))?;
     match data {
+        "binary_compressed" => {
+            let word = |o: usize| body.get(o..o + 4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize);
+            let (Some(compressed), Some(raw)) = (word(0), word(4)) else {
+                return Err(PointMapError::Truncated { path: path.into(), what: "binary_compressed data without its two size words".into() });
+            };
+            if raw != data_bytes {
+                return Err(format_err(path, format!("binary_compressed: {raw} uncompressed bytes stated, {n} points of {record_size} bytes are {data_bytes}")));
+            }
+            let stream = body.get(8..8 + compressed).ok_or_else(|| PointMapError::Truncated {
+                path: path.into(),
+                what: format!("binary_compressed: {compressed} compressed bytes stated, {} present", body.len().saturating_sub(8)),
+            })?;
+            // LZF expands at most about 90× (a 3-byte reference writes 264 bytes).
+            if raw > 100 * compressed + 64 {
+                return Err(format_err(path, format!("binary_compressed: {raw} bytes cannot come from {compressed} compressed bytes")));
+            }
+            let columns = lzf::decompress(stream, raw).map_err(|e| format_err(path, format!("binary_compressed: {e}")))?;
+            // Column-major: field k's n values (COUNT × SIZE bytes each) start at n · offset(k).
+            for i in 0..n {
+                let v = xyz.map(|k| {
+                    let width = counts[k] * sizes[k];
+                    scalars[k].decode(&columns[n * byte_offset[k] + i * width..], true)
+                });
+                map.push_checked(v[0], v[1], v[2]);
+            }
+        }
         "binary" => {
-            let body = &bytes[data_start..];
-            if body.len() < n * record_size {
+            if body.len() < data_bytes {
                 return Err(PointMapError::Truncated {
                     path: path.into(),
                     what: format!(
-                        "{n} points of {record_size} bytes need {} bytes, found {}",
-                        n * record_size,
+                        "{n} points of {record_size} bytes need {data_bytes} bytes, found {}",
                         body.len()
                     ),
                 });
@@ -376,7 +406,7 @@ pub fn read_pcd(path: &Path) -> Result<PointMap, PointMapError> {
         other => {
             return Err(format_err(
                 path,
-                format!("header: DATA {other:?} is not supported (use ascii or binary)"),
+                format!("header: DATA {other:?} is not supported (ascii, binary or binary_compressed)"),
             ));
         }
     }
@@ -469,24 +499,10 @@ pub fn write_pcd_binary(
     })
 }
 
-/// Writes `bytes` to a temporary file beside `path`, then renames it over `path`, so a killed
-/// run never leaves a half-written file.
+/// Writes `bytes` to `path` atomically (lear-io), so a killed run never leaves a half-written
+/// file.
 pub(crate) fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    let mut tmp = tempfile::NamedTempFile::new_in(dir)?;
-    tmp.write_all(bytes)?;
-    tmp.flush()?;
-    // The temporary file is private (0600); the map is ordinary data, readable like the h5 files.
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        tmp.as_file().set_permissions(std::fs::Permissions::from_mode(0o644))?;
-    }
-    tmp.persist(path).map_err(|e| e.error)?;
-    Ok(())
+    lear_io::write_bytes(path, bytes)
 }
 
 #[cfg(test)]

@@ -60,6 +60,7 @@ pub enum EventsError {
         value: u16,
         limit: u32,
     },
-    #[error("HDF5 access failed")]
+    /// An HDF5 error; its message names the file and the object.
+    #[error(transparent)]
     H5(#[from] lear_h5::H5Error),
 }

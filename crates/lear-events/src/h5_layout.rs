@@ -236,8 +236,12 @@ impl H5EventReader {
             range.end,
         )?;
         if self.t_offset_us != 0 {
-            for v in &mut t {
-                *v += self.t_offset_us;
+            for (i, v) in t.iter_mut().enumerate() {
+                // A corrupt `t_offset` could overflow; beyond the filters' range it is wrong anyway.
+                *v = v.checked_add(self.t_offset_us).ok_or_else(|| EventsError::Invalid {
+                    path: path.clone(),
+                    problem: EventsProblem::TimeRange { index: range.start + i, t_us: *v },
+                })?;
             }
         }
         if let Some(i) = t.windows(2).position(|w| w[1] < w[0]) {
@@ -378,8 +382,13 @@ enum PolarityColumn {
 }
 
 /// A streaming writer of one event stream in the M3ED or DSEC layout, with its millisecond
-/// index. Call [`H5EventWriter::finish`] to write the index (and DSEC's `t_offset`).
+/// index. Call [`H5EventWriter::finish`] to write the index (and DSEC's `t_offset`). The file
+/// is written under lear-io's part name and renamed into place by `finish`; a writer dropped
+/// before it (an error, a panic) removes its part, and a killed one leaves only the part, so the
+/// final name never holds half a stream.
 pub struct H5EventWriter {
+    /// The final path, and the part's removal unless `finish` renamed it.
+    part: PartGuard,
     file: H5File,
     layout: Layout,
     t: TimeColumn,
@@ -402,7 +411,7 @@ impl H5EventWriter {
         width: u32,
         height: u32,
     ) -> Result<Self, EventsError> {
-        let file = H5File::create(path)?;
+        let file = H5File::create(lear_io::part_path(path))?;
         let pre = format!("/prophesee/{camera}");
         let o = DatasetOptions::m3ed_events();
         let x = file.create_appendable::<u16>(&format!("{pre}/x"), &[], &o)?;
@@ -415,6 +424,7 @@ impl H5EventWriter {
             &DatasetOptions::default(),
         )?;
         Ok(Self::new(
+            path,
             file,
             Layout::M3ed {
                 camera: camera.to_owned(),
@@ -431,7 +441,7 @@ impl H5EventWriter {
     /// clevel 1 bit shuffle). Timestamps are stored as `t − t_offset_us` and must fit u32.
     /// (DSEC's own files are fixed-size; ours are growable on axis 0 so they can be streamed.)
     pub fn create_dsec(path: &Path, t_offset_us: i64) -> Result<Self, EventsError> {
-        let file = H5File::create(path)?;
+        let file = H5File::create(lear_io::part_path(path))?;
         let o = DatasetOptions {
             resizable: true,
             ..DatasetOptions::dsec_events()
@@ -440,10 +450,12 @@ impl H5EventWriter {
         let y = file.create_appendable::<u16>("/events/y", &[], &o)?;
         let t = TimeColumn::U32(file.create_appendable::<u32>("/events/t", &[], &o)?);
         let p = PolarityColumn::U8(file.create_appendable::<u8>("/events/p", &[], &o)?);
-        Ok(Self::new(file, Layout::Dsec, t, x, y, p, t_offset_us))
+        Ok(Self::new(path, file, Layout::Dsec, t, x, y, p, t_offset_us))
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn new(
+        out: &Path,
         file: H5File,
         layout: Layout,
         t: TimeColumn,
@@ -453,6 +465,7 @@ impl H5EventWriter {
         t_offset_us: i64,
     ) -> Self {
         Self {
+            part: PartGuard { out: out.to_path_buf(), finished: false },
             file,
             layout,
             t,
@@ -468,7 +481,7 @@ impl H5EventWriter {
     }
 
     fn path(&self) -> PathBuf {
-        self.file.path().to_path_buf()
+        self.part.out.clone()
     }
 
     /// Appends events (absolute µs, in time order, also across calls).
@@ -542,6 +555,24 @@ impl H5EventWriter {
             self.file.write_scalar("/t_offset", &self.t_offset_us)?;
         }
         self.file.close()?;
+        let out = self.part.out.clone();
+        std::fs::rename(lear_io::part_path(&out), &out).map_err(|source| EventsError::Write { path: out.clone(), source })?;
+        self.part.finished = true;
         Ok(())
+    }
+}
+
+/// Removes an unfinished writer's part file: its stream is incomplete, and the part must not
+/// outlive the writer.
+struct PartGuard {
+    out: PathBuf,
+    finished: bool,
+}
+
+impl Drop for PartGuard {
+    fn drop(&mut self) {
+        if !self.finished {
+            let _ = std::fs::remove_file(lear_io::part_path(&self.out));
+        }
     }
 }

@@ -92,17 +92,20 @@ pub fn write_csv(path: &Path, events: &Events) -> Result<(), EventsError> {
         path: path.to_path_buf(),
         source,
     };
-    let mut w = BufWriter::new(std::fs::File::create(path).map_err(werr)?);
-    writeln!(w, "t,x,y,p").map_err(werr)?;
+    lear_io::write_with_mapped(path, |part| write_csv_to(part, events).map_err(werr), werr)
+}
+
+fn write_csv_to(part: &Path, events: &Events) -> std::io::Result<()> {
+    let mut w = BufWriter::new(std::fs::File::create(part)?);
+    writeln!(w, "t,x,y,p")?;
     for i in 0..events.len() {
         writeln!(
             w,
             "{},{},{},{}",
             events.t[i], events.x[i], events.y[i], events.p[i]
-        )
-        .map_err(werr)?;
+        )?;
     }
-    w.flush().map_err(werr)
+    w.flush()
 }
 
 /// Reads an N×4 `.npy` array with columns `t,x,y,p`, of dtype `<i8`, `<i4`, `<f8` or `<f4`
@@ -229,16 +232,22 @@ fn write_npy_array<T: npyz::Serialize + npyz::AutoSerialize>(
         path: path.to_path_buf(),
         source,
     };
-    let file = BufWriter::new(std::fs::File::create(path).map_err(werr)?);
-    use npyz::WriterBuilder;
-    let mut w = npyz::WriteOptions::new()
-        .default_dtype()
-        .shape(shape)
-        .writer(file)
-        .begin_nd()
-        .map_err(werr)?;
-    w.extend(values).map_err(werr)?;
-    w.finish().map_err(werr)
+    lear_io::write_with_mapped(
+        path,
+        |part| -> Result<(), EventsError> {
+            let file = BufWriter::new(std::fs::File::create(part).map_err(werr)?);
+            use npyz::WriterBuilder;
+            let mut w = npyz::WriteOptions::new()
+                .default_dtype()
+                .shape(shape)
+                .writer(file)
+                .begin_nd()
+                .map_err(werr)?;
+            w.extend(values).map_err(werr)?;
+            w.finish().map_err(werr)
+        },
+        werr,
+    )
 }
 
 #[cfg(test)]

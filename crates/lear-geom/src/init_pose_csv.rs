@@ -2,7 +2,6 @@
 //! `id,tx,ty,tz,rx,ry,rz`, one row per test sample in dataset order, metres and radians.
 //! Each row is the perturbation H_s of §5.1 ([`Perturbation`]).
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use crate::perturbation::Perturbation;
@@ -163,34 +162,18 @@ fn read_rows(path: &Path, sample_order: bool) -> Result<Vec<InitPoseRow>, InitPo
     Ok(rows)
 }
 
-/// Writes an init-pose CSV atomically (a temporary file in the same folder, then a rename).
-/// Numbers are written in Rust's shortest round-trip form, so reading gives the same bits back.
+/// Writes an init-pose CSV atomically (lear-io: a part file in the same folder, then a
+/// rename). Numbers are written in Rust's shortest round-trip form, so reading gives the same
+/// bits back.
 pub fn write_init_pose_csv(path: &Path, rows: &[InitPoseRow]) -> Result<(), InitPoseCsvError> {
-    let write_err = |source: std::io::Error| InitPoseCsvError::Write {
-        path: path.into(),
-        source,
-    };
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(write_err)?;
-    {
-        let mut out = std::io::BufWriter::new(tmp.as_file_mut());
-        writeln!(out, "{}", HEADER.join(",")).map_err(write_err)?;
-        for row in rows {
-            let p = &row.perturbation;
-            writeln!(
-                out,
-                "{},{:?},{:?},{:?},{:?},{:?},{:?}",
-                row.id, p.tx, p.ty, p.tz, p.rx, p.ry, p.rz
-            )
-            .map_err(write_err)?;
-        }
-        out.flush().map_err(write_err)?;
+    use std::fmt::Write as _;
+    let mut text = HEADER.join(",");
+    text.push('\n');
+    for row in rows {
+        let p = &row.perturbation;
+        let _ = writeln!(text, "{},{:?},{:?},{:?},{:?},{:?},{:?}", row.id, p.tx, p.ty, p.tz, p.rx, p.ry, p.rz);
     }
-    tmp.persist(path).map_err(|e| write_err(e.error))?;
-    Ok(())
+    lear_io::write_bytes(path, text.as_bytes()).map_err(|source| InitPoseCsvError::Write { path: path.into(), source })
 }
 
 #[cfg(test)]
@@ -217,6 +200,7 @@ pub(crate) mod tests {
         } else {
             // Straight to the stream, not `println!`: libtest captures the macros of passing
             // tests, and a skip must be seen in the run's output.
+            use std::io::Write as _;
             let _ = writeln!(
                 std::io::stderr(),
                 "skipped {test}: the authors' init-pose CSVs are not at {} (set LEAR_INIT_POSE_DIR)",

@@ -58,6 +58,41 @@ impl<T: H5Type> Iterator for Chunks<T> {
 }
 
 impl H5File {
+    /// Refuses a read of `elements` values of `T` that no file of this size can hold: shapes
+    /// come from the file, and a corrupt one may claim petabytes. The bound allows compression
+    /// ratios far beyond LZF's and Blosc-zstd's on real data (4096×), and at least 1 GiB.
+    fn check_alloc<T>(&self, object: &str, elements: Option<usize>) -> Result<()> {
+        let file_bytes = std::fs::metadata(&self.path).map(|m| m.len()).unwrap_or(0);
+        let limit = file_bytes.saturating_mul(4096).max(1 << 30);
+        let bytes = elements.and_then(|n| n.checked_mul(std::mem::size_of::<T>().max(1)));
+        match bytes {
+            Some(b) if (b as u64) <= limit => Ok(()),
+            _ => Err(H5Error::Invalid {
+                path: self.path.clone(),
+                object: object.to_owned(),
+                what: "size",
+                detail: format!(
+                    "{} values of {} bytes cannot come from a file of {file_bytes} bytes (a corrupt shape?)",
+                    elements.map_or("more than usize::MAX".to_string(), |n| n.to_string()),
+                    std::mem::size_of::<T>()
+                ),
+            }),
+        }
+    }
+
+    /// The dataset `object`, with its filter pipeline checked: hdf5-metno 0.15's Blosc filter
+    /// dereferences a null name when a (corrupt) pipeline names a compressor that does not
+    /// exist, a segmentation fault inside the read. Its pipeline parser refuses such a code,
+    /// so a pipeline it cannot parse is an error here, before any chunk is decoded.
+    fn readable_dataset(&self, object: &str) -> Result<hdf5::Dataset> {
+        let ds = self.dataset(object)?;
+        let pipeline = ds.dcpl().and_then(|p| p.get_filters());
+        if let Err(e) = pipeline {
+            return Err(H5Error::Invalid { path: self.path.clone(), object: object.to_owned(), what: "filter pipeline", detail: e.to_string() });
+        }
+        Ok(ds)
+    }
+
     fn check_range(&self, object: &str, start: usize, end: usize) -> Result<()> {
         let len = self.len_1d(object)?;
         if start > end || end > len {
@@ -90,7 +125,8 @@ impl H5File {
         if start == end {
             return Ok(Vec::new());
         }
-        let ds = self.dataset(object)?;
+        self.check_alloc::<T>(object, Some(end - start))?;
+        let ds = self.readable_dataset(object)?;
         let a = ds
             .read_slice_1d::<T, _>(start..end)
             .map_err(self.op_err(object, "read a slice"))?;
@@ -123,7 +159,9 @@ impl H5File {
         if start == end || shape[1..].contains(&0) {
             return Ok(Vec::new());
         }
-        let ds = self.dataset(object)?;
+        let row: Option<usize> = shape[1..].iter().try_fold(1usize, |a, &d| a.checked_mul(d));
+        self.check_alloc::<T>(object, row.and_then(|r| r.checked_mul(end - start)))?;
+        let ds = self.readable_dataset(object)?;
         let mut sel = vec![SliceOrIndex::from(start..end)];
         sel.extend(shape[1..].iter().map(|_| SliceOrIndex::from(..)));
         let a = ds
@@ -168,7 +206,7 @@ impl H5File {
             });
         }
         Ok(Chunks {
-            ds: self.dataset(object)?,
+            ds: self.readable_dataset(object)?,
             file: self.path.clone(),
             object: object.to_owned(),
             next: start,
@@ -180,7 +218,9 @@ impl H5File {
 
     /// Reads a whole dataset of any rank as a plain [`NdArray`].
     pub fn read_nd<T: H5Type>(&self, object: &str) -> Result<NdArray<T>> {
-        let ds = self.dataset(object)?;
+        let shape = self.shape(object)?;
+        self.check_alloc::<T>(object, shape.iter().try_fold(1usize, |a, &d| a.checked_mul(d)))?;
+        let ds = self.readable_dataset(object)?;
         let a = ds
             .read_dyn::<T>()
             .map_err(self.op_err(object, "read the data"))?;
@@ -208,7 +248,7 @@ impl H5File {
 
     /// Reads a scalar dataset (a 1-element 1-D dataset is accepted too, as some writers do).
     pub fn read_scalar<T: H5Type>(&self, object: &str) -> Result<T> {
-        let ds = self.dataset(object)?;
+        let ds = self.readable_dataset(object)?;
         let shape = ds
             .get_shape()
             .map_err(self.op_err(object, "read its shape"))?;
@@ -232,7 +272,7 @@ impl H5File {
     /// Reads a scalar string dataset: variable-length (h5py's `str`) or fixed-length,
     /// ASCII or UTF-8.
     pub fn read_string(&self, object: &str) -> Result<String> {
-        let ds = self.dataset(object)?;
+        let ds = self.readable_dataset(object)?;
         let td = ds
             .dtype()
             .and_then(|d| d.to_descriptor())
@@ -295,5 +335,36 @@ mod tests {
         assert!(e.contains("rows.h5") && e.contains("/scans") && e.contains("2-D"), "{e}");
         let e = f.read_rows_2d::<f64>("/nope", 0, 1).unwrap_err().to_string();
         assert!(e.contains("rows.h5") && e.contains("/nope"), "{e}");
+    }
+}
+
+#[cfg(test)]
+mod size_limits {
+    use crate::H5File;
+
+    /// A dataset whose shape claims far more than its file holds (what a corrupt header
+    /// looks like) is refused before anything is allocated for it.
+    #[test]
+    fn a_shape_no_file_can_hold_is_refused_before_allocation() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("claims.h5");
+        {
+            let f = H5File::create(&path).unwrap();
+            // Chunked and never written: the file stays small while the shape says 8 TiB.
+            f.inner.new_dataset::<f64>().chunk(1024).shape([1usize << 40]).create("/huge").unwrap();
+            f.inner.new_dataset::<f32>().chunk([1024, 4]).shape([1usize << 38, 4]).create("/rows").unwrap();
+        }
+        let f = H5File::open(&path).unwrap();
+        for e in [
+            f.read_1d::<f64>("/huge").unwrap_err(),
+            f.read_slice_1d::<f64>("/huge", 10, 1 << 39).unwrap_err(),
+            f.read_rows::<f32>("/rows", 0, 1 << 37).unwrap_err(),
+            f.read_nd::<f32>("/rows").map(|_| ()).unwrap_err(),
+        ] {
+            let e = e.to_string();
+            assert!(e.contains("claims.h5") && e.contains("cannot come from a file of"), "{e}");
+        }
+        // Small reads of the same datasets still work (the fill value).
+        assert_eq!(f.read_slice_1d::<f64>("/huge", 5, 8).unwrap(), vec![0.0; 3]);
     }
 }

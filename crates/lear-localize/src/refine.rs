@@ -35,6 +35,10 @@ pub struct RefineOptions {
     /// Whose flow Flow2Pose reads: the network's, or the GT flow (the upper bound of
     /// Flow2Pose and of tracking; the network is not run, and the GT flow is built).
     pub flow_source: FlowSource,
+    /// Refinement passes: every pass after the first starts from the pose of the one before,
+    /// with the local map, the depth input (and the GT flow) rebuilt there. 1 is the paper's
+    /// single pass; the official code's multi-pass network was removed (lear-reference.md §2).
+    pub passes: usize,
 }
 
 impl Default for RefineOptions {
@@ -46,6 +50,7 @@ impl Default for RefineOptions {
             gt_flow: false,
             flow_match: FlowMatchMode::default(),
             flow_source: FlowSource::Network,
+            passes: 1,
         }
     }
 }
@@ -71,6 +76,7 @@ pub struct FrameRefiner<'a> {
     eval: EvalOptions,
     size: (usize, usize),
     gt_flow: bool,
+    passes: usize,
 }
 
 impl<'a> FrameRefiner<'a> {
@@ -92,7 +98,10 @@ impl<'a> FrameRefiner<'a> {
         eval.flow_match = options.flow_match;
         eval.flow_source = options.flow_source;
         let gt_flow = options.gt_flow || options.flow_source == FlowSource::GroundTruth;
-        Ok(FrameRefiner { model, frames, device: device.clone(), eval, size, gt_flow })
+        if options.passes == 0 {
+            return Err(LocalizeError::Argument { what: "passes must be at least 1".into() });
+        }
+        Ok(FrameRefiner { model, frames, device: device.clone(), eval, size, gt_flow, passes: options.passes })
     }
 
     /// The network input size (width, height).
@@ -102,8 +111,43 @@ impl<'a> FrameRefiner<'a> {
 
     /// Refines GT pose `n` seen from `init_from_cam0` (the initial camera pose, from the first
     /// GT camera C0), given the frame's time and raw event frame (`M3edFrames::event_frame`).
-    /// `keep` keeps the per-iteration outputs.
+    /// `keep` keeps the per-iteration outputs (of the first pass). With several passes the
+    /// result is the last pass that gave a pose, scored against the first pass's initial pose;
+    /// the EPE, F1 and figures are the first pass's (the network against the initial pose's GT
+    /// flow, as the paper reports them), the times the sum over passes.
     pub fn refine(&self, n: usize, init_from_cam0: &Isometry3<f64>, t_us: i64, event_frame: lear_events::Frame, keep: bool) -> Result<Refined> {
+        if self.passes == 1 {
+            return self.refine_once(n, init_from_cam0, t_us, event_frame, keep);
+        }
+        let mut first = self.refine_once(n, init_from_cam0, t_us, event_frame.clone(), keep)?;
+        let Some(mut pose) = first.result.refined_from_cam0 else { return Ok(first) };
+        let mut last = None;
+        for _ in 1..self.passes {
+            let next = self.refine_once(n, &pose, t_us, event_frame.clone(), false)?;
+            first.build_ms += next.build_ms;
+            first.result.encode_ms += next.result.encode_ms;
+            first.result.iterate_ms += next.result.iterate_ms;
+            first.result.pnp_ms += next.result.pnp_ms;
+            match next.result.refined_from_cam0 {
+                Some(p) => pose = p,
+                None => break, // the pose of the pass before stands
+            }
+            last = Some(next);
+        }
+        if let Some(last) = last {
+            let r = &mut first.result;
+            (r.matches, r.inliers) = (last.result.matches, last.result.inliers);
+            let est = pose * r.init_from_cam0.inverse();
+            let truth = r.cam_from_cam0 * r.init_from_cam0.inverse();
+            r.refined = Some(lear_geom::pose_errors(&est, &truth));
+            r.pose_score = lear_train::eval::frame_score(&est, &truth);
+            r.refined_from_cam0 = Some(pose);
+        }
+        Ok(first)
+    }
+
+    /// One pass of [`FrameRefiner::refine`].
+    fn refine_once(&self, n: usize, init_from_cam0: &Isometry3<f64>, t_us: i64, event_frame: lear_events::Frame, keep: bool) -> Result<Refined> {
         let started = Instant::now();
         let gt_from_cam0 = self.frames.cam_from_cam0(n);
         let init_from_gt = init_from_cam0 * gt_from_cam0.inverse();

@@ -92,6 +92,8 @@ pub struct LocalizeSummary {
     pub median_centre_cm: f64,
     /// Median over frames of the mean EPE, px (NaN unless the GT flow was built).
     pub epe_median: f64,
+    /// The same median for a zero flow (the GT flow's own length), px: the EPE baseline.
+    pub zero_flow_epe_median: f64,
     /// Tracking: whether the lock held over every frame.
     pub locked: Option<bool>,
     /// Tracking: the GT id where the lock was lost.
@@ -143,6 +145,7 @@ pub fn summarise(output: &LocalizeOutput, model: &str, arch: &str, tracking: boo
         max_rot_deg: max(out(|e| e.rotation_deg)),
         median_centre_cm: median(&out(|e| e.camera_centre_cm)),
         epe_median: median(&frames.iter().map(|f| f.refined.result.epe).collect::<Vec<_>>()),
+        zero_flow_epe_median: median(&frames.iter().map(|f| f.refined.result.zero_flow_epe).collect::<Vec<_>>()),
         locked: tracking.then_some(output.lost_at.is_none()),
         lost_at: output.lost_at,
         median_contraction: (!contractions.is_empty()).then(|| median(&contractions)),
@@ -221,6 +224,8 @@ pub fn write_errors_csv(path: &Path, frames: &[&LocalizedFrame]) -> Result<()> {
 /// Writes every file of `output` into `out` (created if missing); returns the paths.
 pub fn write_outputs(out: &Path, output: &LocalizeOutput, summary: &LocalizeSummary) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(out).map_err(io_err("create", out))?;
+    // Parts a killed run left under names this run may not write again.
+    lear_io::remove_stale_parts(out).map_err(io_err("clean", out))?;
     let mut frames: Vec<&LocalizedFrame> = output.frames.iter().collect();
     frames.sort_by_key(|f| f.refined.result.index);
     let t_s = |f: &LocalizedFrame| f.refined.ts_us as f64 * 1e-6;
@@ -271,11 +276,9 @@ pub fn write_outputs(out: &Path, output: &LocalizeOutput, summary: &LocalizeSumm
     Ok(files)
 }
 
-/// Runs `write(tmp)` on a temporary `.png` name beside `path`, then renames it into place.
+/// Runs `write(part)` on lear-io's part name beside `path`, then renames it into place.
 fn write_png_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
-    let tmp = path.with_extension("tmp.png");
-    write(&tmp)?;
-    std::fs::rename(&tmp, path).map_err(io_err("rename into", path))
+    lear_io::write_with_mapped(path, write, io_err("write", path))
 }
 
 impl From<lear_train::figures::FigureError> for LocalizeError {

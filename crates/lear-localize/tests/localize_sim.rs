@@ -104,7 +104,7 @@ fn rows_give_the_official_initial_poses_and_every_file() {
     assert_eq!(json["mode"], "rows");
     assert!(json["init_median_trans_cm"].as_f64().unwrap() > 0.0);
     // No temporary file is left behind.
-    assert!(std::fs::read_dir(&out).unwrap().all(|e| !e.unwrap().file_name().to_string_lossy().contains("tmp")));
+    assert!(std::fs::read_dir(&out).unwrap().all(|e| !lear_io::is_part(&e.unwrap().path())));
 }
 
 /// An untrained network cannot hold a track: the monitor reports the loss of lock instead of
@@ -203,6 +203,44 @@ fn a_track_on_the_gt_flow_converges_and_stays_locked() {
     assert_eq!(summary.locked, Some(true));
     // The bound the track held, from a first draw of up to 5° / 0.5 m.
     assert!(summary.max_trans_cm < 5.0 && summary.max_rot_deg < 1.0, "{summary:?}");
+}
+
+/// Several passes: each starts where the one before ended, the result is scored against the
+/// first pass's initial pose. (The GT flow cannot show a second pass
+/// gaining: started within a pixel of the truth, its whole-pixel flow is zero almost everywhere
+/// and Flow2Pose matches only the few pixels that still move; the pose stays close, not closer.)
+#[test]
+fn passes_refine_from_the_previous_pose_and_score_against_the_first_start() {
+    let device = Device::flex();
+    let dir = tempfile::tempdir().unwrap();
+    let seq_dir = dir.path().join("seq");
+    simulate_into(&seq_dir);
+    let model = Model::load(&ModelSource::Path(lear_folder(dir.path(), &device)), &device).unwrap();
+    let p = Perturbation { tx: 0.2, ty: -0.15, tz: 0.05, rx: 0.03, ry: -0.02, rz: 0.04 };
+    let run = |passes: usize| {
+        let mut req = request(&seq_dir, InitPoses::Rows(vec![(2, p), (3, p)]));
+        req.refine.flow_source = lear_train::eval::FlowSource::GroundTruth;
+        req.refine.size = Some((96, 72));
+        req.refine.passes = passes;
+        let frames = open_sequence(&req, &model).unwrap();
+        localize(&model, &frames, &req, Path::new("rows"), &device, &mut |_, _, _| {}).unwrap()
+    };
+    let (one, two) = (run(1), run(2));
+    for (a, b) in one.frames.iter().zip(&two.frames) {
+        let (ra, rb) = (&a.refined.result, &b.refined.result);
+        assert_eq!(ra.init_from_cam0, rb.init_from_cam0, "both are scored from the given start");
+        assert_eq!(ra.initial.translation_cm, rb.initial.translation_cm);
+        let (ea, eb) = (ra.refined.as_ref().unwrap(), rb.refined.as_ref().unwrap());
+        assert!(ea.translation_cm < 3.0 && ea.rotation_deg < 1.0, "{ea:?}");
+        assert!(eb.translation_cm < 5.0 && eb.rotation_deg < 1.5, "{ea:?} → {eb:?}");
+        assert_ne!(ra.refined_from_cam0, rb.refined_from_cam0, "the second pass moved the pose");
+    }
+    let zero = RefineOptions { passes: 0, ..RefineOptions::default() };
+    let mut req = request(&seq_dir, InitPoses::Rows(vec![(2, p)]));
+    req.refine = zero;
+    let frames = open_sequence(&req, &model).unwrap();
+    let err = localize(&model, &frames, &req, Path::new("rows"), &device, &mut |_, _, _| {}).unwrap_err().to_string();
+    assert!(err.contains("passes"), "{err}");
 }
 
 #[test]

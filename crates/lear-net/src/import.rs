@@ -147,6 +147,7 @@ pub fn import_pytorch<M: Module>(
             unexpected.join(", ")
         )));
     }
+    crate::weights::check_finite(&model, path)?;
     Ok((
         model,
         ImportReport {

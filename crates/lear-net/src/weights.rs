@@ -20,7 +20,8 @@ pub const ARCH_KEY: &str = "lear.arch";
 pub const CONFIG_KEY: &str = "lear.config";
 
 /// Writes `model` to `path` in burnpack format, tagged with `arch` and `config` (JSON).
-/// The file is written next to `path` first and renamed, so a crash never leaves half a file.
+/// The file is written under a part name beside `path` first and renamed (lear-io), so a
+/// crash never leaves half a file.
 pub fn save_model<M: Module>(
     model: &M,
     arch: &str,
@@ -31,21 +32,20 @@ pub fn save_model<M: Module>(
         path: path.to_path_buf(),
         message,
     };
-    let mut tmp_name = path
-        .file_name()
-        .ok_or_else(|| save_err("not a file path".into()))?
-        .to_os_string();
-    tmp_name.push(".tmp");
-    let tmp = path.with_file_name(tmp_name);
-    let mut store = BurnpackStore::from_file(&tmp)
-        .auto_extension(false)
-        .overwrite(true)
-        .metadata(ARCH_KEY, arch)
-        .metadata(CONFIG_KEY, config_json);
-    model
-        .save_into(&mut store)
-        .map_err(|e| save_err(e.to_string()))?;
-    std::fs::rename(&tmp, path).map_err(|e| save_err(e.to_string()))
+    if path.file_name().is_none() {
+        return Err(save_err("not a file path".into()));
+    }
+    lear_io::write_with(path, |part| {
+        let mut store = BurnpackStore::from_file(part)
+            .auto_extension(false)
+            .overwrite(true)
+            .metadata(ARCH_KEY, arch)
+            .metadata(CONFIG_KEY, config_json);
+        model
+            .save_into(&mut store)
+            .map_err(|e| std::io::Error::other(e.to_string()))
+    })
+    .map_err(|e| save_err(e.to_string()))
 }
 
 /// Reads the architecture name and configuration JSON of a model file written by [`save_model`].
@@ -66,8 +66,47 @@ pub fn read_header(path: &Path) -> Result<(String, String), NetError> {
     Ok((get(ARCH_KEY)?, get(CONFIG_KEY)?))
 }
 
+/// Checks that every float parameter of `model`, loaded from `path`, is finite: a NaN or ∞ in
+/// a weight (a corrupt download, a diverged training) is reported with the parameter's path
+/// here, not as a NaN flow frames later.
+pub fn check_finite<M: Module>(model: &M, path: &Path) -> Result<(), NetError> {
+    use burn::module::{ModuleVisitor, Param};
+    use burn::tensor::Tensor;
+    struct Finite {
+        at: Vec<String>,
+        first_bad: Option<(String, usize, usize)>,
+    }
+    impl ModuleVisitor for Finite {
+        fn enter_module(&mut self, name: &str, _container_type: &str) {
+            self.at.push(name.to_string());
+        }
+        fn exit_module(&mut self, _name: &str, _container_type: &str) {
+            self.at.pop();
+        }
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            if self.first_bad.is_some() {
+                return;
+            }
+            let Ok(values) = param.val().into_data().try_into_vec_as::<f32>() else { return };
+            let bad = values.iter().filter(|v| !v.is_finite()).count();
+            if bad > 0 {
+                self.first_bad = Some((self.at.join("."), bad, values.len()));
+            }
+        }
+    }
+    let mut check = Finite { at: Vec::new(), first_bad: None };
+    model.visit(&mut check);
+    match check.first_bad {
+        None => Ok(()),
+        Some((name, bad, total)) => Err(NetError::Load {
+            path: path.to_path_buf(),
+            message: format!("tensor `{name}` has {bad} of {total} values that are not finite (NaN or ∞)"),
+        }),
+    }
+}
+
 /// Loads the tensors of `path` into `model`; every model tensor must be in the file and every
-/// file tensor in the model.
+/// file tensor in the model, and every value finite.
 pub fn load_into<M: Module>(model: M, path: &Path) -> Result<M, NetError> {
     let load_err = |message: String| NetError::Load {
         path: path.to_path_buf(),
@@ -83,6 +122,7 @@ pub fn load_into<M: Module>(model: M, path: &Path) -> Result<M, NetError> {
     if !result.errors.is_empty() || !result.missing.is_empty() || !result.unused.is_empty() {
         return Err(load_err(format!("{result}")));
     }
+    check_finite(&model, path)?;
     Ok(model)
 }
 
@@ -131,6 +171,30 @@ mod tests {
             .flow_up;
         let b = loaded.forward(d, e, 2, false).unwrap().flow_up;
         assert_eq!((a - b).abs().max().into_scalar::<f32>(), 0.0);
+    }
+
+    /// A weight that is NaN (a corrupt file, a diverged run) is refused at load, named.
+    #[test]
+    fn a_model_with_a_nan_weight_is_refused_with_its_name() {
+        use burn::module::{Module, ModuleMapper, Param};
+        struct PoisonFirst(bool);
+        impl ModuleMapper for PoisonFirst {
+            fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+                if std::mem::replace(&mut self.0, false) {
+                    let (id, tensor, mapper) = param.consume();
+                    let poisoned = tensor.clone().mul_scalar(f32::NAN);
+                    return Param::from_mapped_value(id, poisoned, mapper);
+                }
+                param
+            }
+        }
+        let device = crate::test_device();
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("nan.bpk");
+        let model = BackboneEvent::new(&NetConfig::tiny(), &device).unwrap().map(&mut PoisonFirst(true));
+        save_evloc(&model, &path).unwrap();
+        let err = load_evloc(&path, &device).unwrap_err().to_string();
+        assert!(err.contains("nan.bpk") && err.contains("not finite") && err.contains('`'), "{err}");
     }
 
     #[test]

@@ -60,10 +60,9 @@ impl M3edPaths {
     }
 }
 
+/// The part name a file is written under until it is complete (lear-io).
 fn temp_path(path: &Path) -> PathBuf {
-    let mut name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
-    name.push(".tmp");
-    path.with_file_name(name)
+    lear_io::part_path(path)
 }
 
 fn rename(from: &Path, to: &Path) -> Result<(), WriteError> {
@@ -100,6 +99,7 @@ impl M3edWriter {
     /// `description` goes into the root attribute `raw_bag_name`.
     pub fn create(dir: &Path, seq: &str, description: &str) -> Result<M3edWriter, WriteError> {
         std::fs::create_dir_all(dir).map_err(|source| WriteError::Io { action: "create the directory", path: dir.into(), source })?;
+        lear_io::remove_stale_parts(dir).map_err(|source| WriteError::Io { action: "clean", path: dir.into(), source })?;
         let paths = M3edPaths::new(dir, seq);
         let data = H5File::create(temp_path(&paths.data))?;
         data.create_group("/prophesee/left")?;

@@ -41,6 +41,14 @@ pub struct CheckpointState {
     pub best: Option<(f64, usize)>,
     /// Batches whose edge term was skipped so far (no edge pixel, or only edge pixels).
     pub edge_skipped: u64,
+    /// Steps skipped so far because their loss or gradient norm was not finite
+    /// ([`crate::TrainConfig::max_nonfinite_steps`]); absent in checkpoints that had none.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub nonfinite_skipped: u64,
+}
+
+fn is_zero(n: &u64) -> bool {
+    *n == 0
 }
 
 /// The paths of a run folder.
@@ -175,13 +183,9 @@ pub fn load_optimizer(dir: &Path, optim: ModuleOptimizer) -> Result<ModuleOptimi
     optim.load(&path).map_err(|e| TrainError::Record { path, what: format!("optimiser state: {e}") })
 }
 
-/// Writes `bytes` to `path` through a temporary file and a rename.
+/// Writes `bytes` to `path` atomically (lear-io: a part file beside it, then a rename).
 pub fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
-    let mut tmp_name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
-    tmp_name.push(".tmp");
-    let tmp = path.with_file_name(tmp_name);
-    std::fs::write(&tmp, bytes).map_err(io_err("write", &tmp))?;
-    std::fs::rename(&tmp, path).map_err(io_err("write", path))
+    lear_io::write_bytes(path, bytes).map_err(io_err("write", path))
 }
 
 /// The network an architecture trains: runs of one family share their weights' layout

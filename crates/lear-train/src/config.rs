@@ -282,6 +282,10 @@ pub struct TrainConfig {
     pub init_weights: Option<PathBuf>,
     /// The augmentation.
     pub augment: AugmentOptions,
+    /// Steps whose loss or gradient norm is not finite that a run skips (no weight update,
+    /// logged with the step) before it stops with an error; 0 stops at the first. No such step
+    /// ever reaches the weights, so no checkpoint is poisoned. May change on resume.
+    pub max_nonfinite_steps: usize,
 }
 
 impl Default for TrainConfig {
@@ -310,6 +314,7 @@ impl Default for TrainConfig {
             perturbation: PerturbationConfig::default(),
             init_weights: None,
             augment: AugmentOptions::default(),
+            max_nonfinite_steps: 0,
         }
     }
 }

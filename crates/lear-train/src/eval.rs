@@ -81,6 +81,9 @@ pub struct FrameResult {
     pub index: usize,
     /// Mean EPE over the pixels with a non-zero GT flow, px (NaN if there is none).
     pub epe: f64,
+    /// Mean length of the GT flow over the same pixels, px: the EPE of a zero flow, the
+    /// baseline [`FrameResult::epe`] is read against.
+    pub zero_flow_epe: f64,
     /// Pixels with a non-zero GT flow.
     pub gt_pixels: usize,
     /// Of those, F1 outliers: EPE > 3 px and EPE/‖g‖ > 5 %.
@@ -218,7 +221,7 @@ pub fn evaluate_sample(
 
     // EPE and F1 over the pixels with a non-zero (integer) GT flow (§9).
     let hw = h * w;
-    let (mut sum, mut gt_pixels, mut outliers) = (0.0f64, 0usize, 0usize);
+    let (mut sum, mut gt_length, mut gt_pixels, mut outliers) = (0.0f64, 0.0f64, 0usize, 0usize);
     let no_flow = Vec::new();
     let gt_flow_data = sample.gt.as_ref().map_or(&no_flow, |gt| &gt.flow.data);
     for (i, g) in gt_flow_data.iter().enumerate() {
@@ -227,11 +230,13 @@ pub fn evaluate_sample(
             let epe = (du * du + dv * dv).sqrt();
             let mag = f64::from(g[0]).hypot(f64::from(g[1]));
             sum += epe;
+            gt_length += mag;
             gt_pixels += 1;
             outliers += usize::from(epe > 3.0 && epe / mag > 0.05);
         }
     }
     let epe = if gt_pixels > 0 { sum / gt_pixels as f64 } else { f64::NAN };
+    let zero_flow_epe = if gt_pixels > 0 { gt_length / gt_pixels as f64 } else { f64::NAN };
     let depth_pixels = batch.depth_values.iter().filter(|&&d| d > 0.0).count();
 
     let true_gt_from_init = sample.perturbation.gt_from_init();
@@ -241,7 +246,11 @@ pub fn evaluate_sample(
     let t_pnp = Instant::now();
     let (mut matches, mut inliers, mut failure, mut refined, mut refined_from_cam0) = (0, 0, None, None, None);
     let mut pose_score = frame_score(&Isometry3::identity(), &true_gt_from_init);
-    if sample.gt.is_some() && gt_pixels == 0 {
+    let nonfinite_flow = flow.iter().filter(|v| !v.is_finite()).count();
+    if nonfinite_flow > 0 {
+        // Flow2Pose would cast NaN to pixel 0 and match nonsense: the frame fails instead.
+        failure = Some(format!("the flow has {nonfinite_flow} values that are not finite (NaN or ∞)"));
+    } else if sample.gt.is_some() && gt_pixels == 0 {
         failure = Some("no GT flow pixel (NaN EPE)".to_string());
     } else {
         let gt_masked_depth: Vec<f32>;
@@ -294,6 +303,7 @@ pub fn evaluate_sample(
             sequence: sample.sequence.clone(),
             index: sample.index,
             epe,
+            zero_flow_epe,
             gt_pixels,
             outliers,
             depth_pixels,
@@ -350,6 +360,8 @@ pub struct Summary {
     pub median_centre_cm: f64,
     /// Median over frames of the per-frame mean EPE, px (the paper's EPE).
     pub epe_median: f64,
+    /// The same median for a zero flow (the GT flow's own length), px.
+    pub zero_flow_epe_median: f64,
     /// F1: outlier percentage over all GT pixels of all frames.
     pub f1_percent: f64,
     /// Mean over frames of inliers / depth pixels.
@@ -388,7 +400,7 @@ fn smooth_l1(x: f64) -> f64 {
 
 /// The pose score of an estimated correction against the true one ([`FrameResult::pose_score`]):
 /// the official `ProposedLoss(1, 1)` form with the correct translation difference.
-fn frame_score(est_gt_from_init: &Isometry3<f64>, true_gt_from_init: &Isometry3<f64>) -> f64 {
+pub fn frame_score(est_gt_from_init: &Isometry3<f64>, true_gt_from_init: &Isometry3<f64>) -> f64 {
     let delta = est_gt_from_init.translation.vector - true_gt_from_init.translation.vector;
     let rotation = est_gt_from_init.rotation.angle_to(&true_gt_from_init.rotation);
     delta.iter().map(|&x| smooth_l1(x)).sum::<f64>() + rotation
@@ -415,6 +427,7 @@ pub fn summarise(frames: &[FrameResult]) -> Summary {
         legacy_mean_trans_cm: mean(&refined(|e| e.legacy.translation_cm)),
         median_centre_cm: median(&refined(|e| e.camera_centre_cm)),
         epe_median: median(&frames.iter().map(|f| f.epe).collect::<Vec<_>>()),
+        zero_flow_epe_median: median(&frames.iter().map(|f| f.zero_flow_epe).collect::<Vec<_>>()),
         f1_percent: if gt_pixels > 0 { 100.0 * outliers as f64 / gt_pixels as f64 } else { f64::NAN },
         inlier_rate: mean(&frames.iter().map(|f| if f.depth_pixels > 0 { f.inliers as f64 / f.depth_pixels as f64 } else { 0.0 }).collect::<Vec<_>>()),
         encode_ms: mean(&frames.iter().map(|f| f.encode_ms).collect::<Vec<_>>()),

@@ -31,7 +31,8 @@ pub fn write_figures(out: &Path, checkpoint: &Path, frames: &[FrameResult], iter
         let (strip, gt) = iteration_figures(&path, &it.flows, &it.edges, &it.gt_flow, h, w)?;
         for (image, path) in [(Some(strip), path), (gt, gt_path)] {
             let Some(image) = image else { continue };
-            image.save(&path).map_err(|e| crate::error::TrainError::Invalid { path: path.clone(), what: e.to_string() })?;
+            lear_io::write_with(&path, |part| image.save(part).map_err(std::io::Error::other))
+                .map_err(|e| crate::error::TrainError::Invalid { path: path.clone(), what: e.to_string() })?;
             files.push(path);
         }
     }

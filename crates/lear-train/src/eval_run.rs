@@ -160,6 +160,8 @@ fn run_with<M: FlowNet>(
 
     let out = &request.out;
     std::fs::create_dir_all(out).map_err(crate::error::io_err("create", out))?;
+    // Parts a killed run left under names this run may not write again.
+    lear_io::remove_stale_parts(out).map_err(crate::error::io_err("clean", out))?;
     let mut files = Vec::new();
     let frames_csv = out.join("frames.csv");
     write_frames_csv(&frames_csv, &results)?;

@@ -13,7 +13,7 @@ use crate::eval::{FrameResult, Summary, camera_centre, summarise};
 use crate::metrics_log::cell;
 
 /// The columns of `frames.csv`.
-pub const FRAME_COLUMNS: [&str; 25] = [
+pub const FRAME_COLUMNS: [&str; 26] = [
     "sequence",
     "index",
     "epe",
@@ -39,6 +39,7 @@ pub const FRAME_COLUMNS: [&str; 25] = [
     "refined_x",
     "refined_y",
     "refined_z",
+    "zero_flow_epe",
 ];
 
 /// Writes `frames.csv` to `path`.
@@ -77,6 +78,7 @@ pub fn write_frames_csv(path: &Path, frames: &[FrameResult]) -> Result<()> {
             opt(refined.map(|c| c.x)),
             opt(refined.map(|c| c.y)),
             opt(refined.map(|c| c.z)),
+            cell(f.zero_flow_epe),
         ])
         .map_err(csv_err)?;
     }
@@ -134,17 +136,18 @@ pub fn per_sequence(frames: &[FrameResult]) -> Vec<(String, Summary)> {
 
 /// The table in the layout of the paper's Table I (median errors; mean beside them as in its
 /// Table II), one row per sequence and one over all frames, as Markdown, under the heading
-/// `label` (what was evaluated: the network and Flow2Pose's mode).
+/// `label` (what was evaluated: the network and Flow2Pose's mode). Beside the EPE stands the
+/// EPE a zero flow would have (the GT flow's length): a network's flow helps only below it.
 pub fn table(label: &str, sequences: &[(String, Summary)], all: &Summary) -> String {
     let f = |v: f64, p: usize| if v.is_finite() { format!("{v:.p$}") } else { "–".into() };
     let mut out = String::new();
     let _ = writeln!(out, "{label}: median (mean) errors; t = ‖t̂ − T_s‖, official t = the code's biased metric (lear-reference §9)\n");
-    let _ = writeln!(out, "| sequence | frames | failed | initial t (cm) / R (°) | t (cm) / R (°) | mean t / R | official t (cm) | EPE (px) | F1 (%) |");
-    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(out, "| sequence | frames | failed | initial t (cm) / R (°) | t (cm) / R (°) | mean t / R | official t (cm) | EPE (px) | zero-flow EPE (px) | F1 (%) |");
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|");
     let row = |out: &mut String, name: &str, s: &Summary| {
         let _ = writeln!(
             out,
-            "| {name} | {} | {} | {} / {} | {} / {} | {} / {} | {} | {} | {} |",
+            "| {name} | {} | {} | {} / {} | {} / {} | {} / {} | {} | {} | {} | {} |",
             s.frames,
             s.failures,
             f(s.init_median_trans_cm, 2),
@@ -155,6 +158,7 @@ pub fn table(label: &str, sequences: &[(String, Summary)], all: &Summary) -> Str
             f(s.mean_rot_deg, 2),
             f(s.legacy_median_trans_cm, 2),
             f(s.epe_median, 2),
+            f(s.zero_flow_epe_median, 2),
             f(s.f1_percent, 1),
         );
     };

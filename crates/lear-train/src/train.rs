@@ -82,6 +82,8 @@ pub struct StepStats {
     pub optim_ms: f64,
     /// Why the edge term was left out, if it was.
     pub edge_skipped: Option<EdgeSkip>,
+    /// Why the weights were not updated (a loss or gradient norm that is not finite), if so.
+    pub nonfinite: Option<String>,
 }
 
 /// What the loop reports as it goes.
@@ -186,7 +188,7 @@ pub fn train(config: &TrainConfig, run: &RunDir, resume: bool, device: &Device, 
 /// is, where the run is, how many loader threads build it (none changes a result) and the
 /// initial weights (the checkpoint holds the weights now).
 fn resume_identity(config: &TrainConfig) -> TrainConfig {
-    TrainConfig { data: None, description: None, out: None, workers: 1, init_weights: None, ..config.clone() }
+    TrainConfig { data: None, description: None, out: None, workers: 1, init_weights: None, max_nonfinite_steps: 0, ..config.clone() }
 }
 
 fn adamw(config: &TrainConfig) -> ModuleOptimizer {
@@ -243,7 +245,7 @@ fn train_with<M: FlowNet>(config: &TrainConfig, run: &RunDir, resume: bool, devi
                 fresh.model = crate::checkpoint::load_initial_weights(fresh.model, config, path)?;
                 tracing::info!(from = %path.display(), "initial weights loaded");
             }
-            (0, fresh.model, fresh.optim, CheckpointState { format: STATE_FORMAT.into(), step: 0, best: None, edge_skipped: 0 })
+            (0, fresh.model, fresh.optim, CheckpointState { format: STATE_FORMAT.into(), step: 0, best: None, edge_skipped: 0, nonfinite_skipped: 0 })
         }
     };
     write_file(&run.config(), config.to_toml().as_bytes())?;
@@ -280,6 +282,24 @@ fn train_with<M: FlowNet>(config: &TrainConfig, run: &RunDir, resume: bool, devi
             .ok_or_else(|| TrainError::Invalid { path: "loader".into(), what: format!("epoch {epoch} ended before batch {b}") })??;
 
         let stats = trainer.step(&samples, s, epoch)?;
+        if let Some(why) = &stats.nonfinite {
+            state.nonfinite_skipped += 1;
+            let frames: Vec<String> = samples.iter().map(|x| format!("{} frame {}", x.sequence, x.index)).collect();
+            if state.nonfinite_skipped > config.max_nonfinite_steps as u64 {
+                return Err(TrainError::Invalid {
+                    path: run.root.clone(),
+                    what: format!(
+                        "{why} at step {} (batch: {}); {} such step(s) in this run, max_nonfinite_steps = {}; the weights were not updated, and the last checkpoint is step {}",
+                        s + 1,
+                        frames.join(", "),
+                        state.nonfinite_skipped,
+                        config.max_nonfinite_steps,
+                        trainer.last_checkpoint
+                    ),
+                });
+            }
+            tracing::warn!(step = s + 1, batch = frames.join(", "), total = state.nonfinite_skipped, "{why}: step skipped, weights not updated");
+        }
         if stats.edge_skipped.is_some() {
             state.edge_skipped += 1;
             tracing::warn!(step = s + 1, skip = ?stats.edge_skipped, total = state.edge_skipped, "edge loss skipped for this batch");
@@ -381,8 +401,9 @@ impl<M: FlowNet> Trainer<M> {
     }
 
     /// Step `s` (0-based) on `samples`: forward with `train_iters` iterations, the losses,
-    /// backward, global-norm clipping, AdamW at the schedule's rate for `s`. A non-finite loss
-    /// is an error (the weights are not updated).
+    /// backward, global-norm clipping, AdamW at the schedule's rate for `s`. A loss or gradient
+    /// norm that is not finite leaves the weights as they were and says so in
+    /// [`StepStats::nonfinite`] (the run decides whether to go on).
     pub fn step(&mut self, samples: &[lear_data::Sample], s: usize, epoch: usize) -> Result<StepStats> {
         let t0 = Instant::now();
         let batch = make_batch(samples, self.config.arch, self.config.loss.max_flow, &self.device)?;
@@ -403,10 +424,22 @@ impl<M: FlowNet> Trainer<M> {
         let loss = step_loss(&predictions.flows, &predictions.edges, flow_targets, edge_targets, &config.loss);
         let loss_value = f64::from(loss.total.clone().into_scalar::<f32>());
         let forward_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let scalar = |t: burn::tensor::Tensor<1>| f64::from(t.into_scalar::<f32>());
         if !loss_value.is_finite() {
-            return Err(TrainError::Invalid {
-                path: config.out.clone().unwrap_or_default(),
-                what: format!("the loss is {loss_value} at step {} (lr {lr:.3e}); the last checkpoint is step {}", s + 1, self.last_checkpoint),
+            return Ok(StepStats {
+                step: s + 1,
+                epoch,
+                loss: loss_value,
+                flow_loss: scalar(loss.flow),
+                edge_loss: loss.edge_last.map_or(f64::NAN, scalar),
+                epe: scalar(loss.epe),
+                lr,
+                grad_norm: f64::NAN,
+                forward_ms,
+                backward_ms: 0.0,
+                optim_ms: 0.0,
+                edge_skipped: loss.edge_skipped,
+                nonfinite: Some(format!("the loss is {loss_value} (lr {lr:.3e})")),
             });
         }
         let t1 = Instant::now();
@@ -414,7 +447,11 @@ impl<M: FlowNet> Trainer<M> {
         let backward_ms = t1.elapsed().as_secs_f64() * 1e3;
         let t2 = Instant::now();
         let grad_norm = clip_grad_norm(&self.model, &mut grads, config.optimizer.clip_norm);
-        self.model = self.optim.step(lr, self.model.clone(), grads);
+        // A gradient with NaN or ∞ in it would poison every weight AdamW touches: drop it.
+        let nonfinite = (!grad_norm.is_finite()).then(|| format!("the gradient norm is {grad_norm} (loss {loss_value:.4}, lr {lr:.3e})"));
+        if nonfinite.is_none() {
+            self.model = self.optim.step(lr, self.model.clone(), grads);
+        }
         let optim_ms = t2.elapsed().as_secs_f64() * 1e3;
         Ok(StepStats {
             step: s + 1,
@@ -429,6 +466,7 @@ impl<M: FlowNet> Trainer<M> {
             backward_ms,
             optim_ms,
             edge_skipped: loss.edge_skipped,
+            nonfinite,
         })
     }
 }

@@ -106,6 +106,38 @@ fn a_tiny_evloc_overfits_two_samples() {
     assert!(last < first / 3.0, "loss {first} → {last}: expected a fall by 3× in {steps} steps");
 }
 
+/// A step whose loss is not finite (here: a NaN in the event input, which no sample the
+/// builder makes holds) leaves every weight as it was and says why; the next clean step trains.
+#[test]
+fn a_nonfinite_step_leaves_the_weights_alone() {
+    let _serial = serial();
+    let root = tempfile::tempdir().unwrap();
+    let (data, description) = dataset(root.path());
+    let config = TrainConfig { steps: 4, ..tiny_config(&data, &description) };
+    let dataset = open_dataset(&config).unwrap();
+    let loader = LoaderConfig {
+        batch_size: 2,
+        seed: 1,
+        epoch: 0,
+        workers: 1,
+        prefetch: 1,
+        sample: config.sample_options(),
+        targets: Targets::Training,
+        draw: Draw::Train { perturbation: config.perturbation.range(), ramp: None, augment: config.augment },
+    };
+    let clean = Loader::new(&dataset, dataset.frames(Split::Train), loader).unwrap().next().unwrap().unwrap();
+    let mut poisoned = clean.clone();
+    poisoned[1].event_input.data[7] = f32::NAN;
+    let mut trainer = Trainer::<BackboneEvent>::new(&config, &Device::flex()).unwrap();
+    let before = weights(&trainer.model);
+    let stats = trainer.step(&poisoned, 0, 0).unwrap();
+    assert!(stats.nonfinite.as_deref().is_some_and(|why| why.contains("loss is NaN")), "{stats:?}");
+    assert_eq!(weights(&trainer.model), before, "a non-finite step must not update the weights");
+    let stats = trainer.step(&clean, 1, 0).unwrap();
+    assert!(stats.nonfinite.is_none() && stats.loss.is_finite(), "{stats:?}");
+    assert_ne!(weights(&trainer.model), before);
+}
+
 #[test]
 fn a_stopped_and_resumed_run_equals_an_uninterrupted_one_and_evaluates() {
     let _serial = serial();

@@ -295,3 +295,53 @@ proptest::proptest! {
         }
     }
 }
+
+/// PCL's `binary_compressed`: fields column by column, LZF-compressed (here literal runs and
+/// one back reference); the reader gives the same points as the binary form.
+#[test]
+fn pcd_binary_compressed_reads_column_major_lzf() {
+    let dir = tmp();
+    let path = dir.path().join("c.pcd");
+    let pts = [[1.0f32, 2.0, 3.0], [4.0, 5.0, 6.0], [-1.5, 0.25, 8.0]];
+    let intensity = [7u8, 7, 7];
+    let mut raw = Vec::new();
+    for c in 0..3 {
+        for p in &pts {
+            raw.extend_from_slice(&p[c].to_le_bytes());
+        }
+    }
+    let mut lzf = Vec::new();
+    for run in raw.chunks(32) {
+        lzf.push((run.len() - 1) as u8);
+        lzf.extend_from_slice(run);
+    }
+    // The intensity column, one more literal run.
+    lzf.extend_from_slice(&[0x02, intensity[0], intensity[1], intensity[2]]);
+    raw.extend_from_slice(&intensity);
+    let header = "VERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4 1\nTYPE F F F U\nCOUNT 1 1 1 1\nWIDTH 3\nHEIGHT 1\nPOINTS 3\nDATA binary_compressed\n";
+    let mut bytes = header.as_bytes().to_vec();
+    bytes.extend_from_slice(&(lzf.len() as u32).to_le_bytes());
+    bytes.extend_from_slice(&(raw.len() as u32).to_le_bytes());
+    bytes.extend_from_slice(&lzf);
+    std::fs::write(&path, &bytes).expect("write");
+    let map = read_pcd(&path).expect("read");
+    let got: Vec<[f32; 3]> = map.points.iter().map(|p| [p.x, p.y, p.z]).collect();
+    assert_eq!(got, pts.to_vec());
+
+    // Sizes that disagree, a stream that lies, and counts no file could hold: errors.
+    let mut wrong = bytes.clone();
+    let at = header.len() + 4;
+    wrong[at..at + 4].copy_from_slice(&999u32.to_le_bytes());
+    std::fs::write(&path, &wrong).expect("write");
+    assert!(read_pcd(&path).unwrap_err().to_string().contains("999 uncompressed bytes"));
+    let mut cut = bytes.clone();
+    cut.truncate(bytes.len() - 5);
+    std::fs::write(&path, &cut).expect("write");
+    assert!(read_pcd(&path).unwrap_err().to_string().contains("compressed bytes stated"));
+    let huge = "FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nPOINTS 18446744073709551615\nDATA binary\n";
+    std::fs::write(&path, huge).expect("write");
+    assert!(read_pcd(&path).unwrap_err().to_string().contains("overflow"));
+    let many = "FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nPOINTS 4294967296\nDATA ascii\n1 2 3\n";
+    std::fs::write(&path, many).expect("write");
+    assert!(read_pcd(&path).unwrap_err().to_string().contains("4294967296 points"));
+}

@@ -76,7 +76,12 @@ where
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty() && !p.exists()) {
         std::fs::create_dir_all(parent).map_err(|source| FigureError::Io { path: path.to_path_buf(), source })?;
     }
-    image.save_with_format(path, ImageFormat::Png).map_err(|source| FigureError::Save { path: path.to_path_buf(), source })
+    // Encoded under lear-io's part name and renamed, so a killed run leaves no half a PNG.
+    lear_io::write_with_mapped(
+        path,
+        |part| image.save_with_format(part, ImageFormat::Png).map_err(|source| FigureError::Save { path: path.to_path_buf(), source }),
+        |source| FigureError::Io { path: path.to_path_buf(), source },
+    )
 }
 
 #[cfg(test)]
