@@ -7,9 +7,10 @@ use std::time::Duration;
 mod common;
 use common::{kill_when, lear};
 
+/// Finished frame parts (not the one being written, under lear-io's part name).
 fn parts(dir: &Path) -> usize {
     std::fs::read_dir(dir.join("sim_indoor_3_left.parts"))
-        .map(|d| d.flatten().filter(|e| e.file_name().to_string_lossy().ends_with(".h5")).count())
+        .map(|d| d.flatten().filter(|e| e.file_name().to_string_lossy().ends_with(".h5") && !lear_io::is_part(&e.path())).count())
         .unwrap_or(0)
 }
 
