@@ -165,6 +165,31 @@ fn seed_init_pose_csv(dir: &Path) -> anyhow::Result<PathBuf> {
     Ok(path)
 }
 
+/// A PnP anchor problem (`lear pnp`'s `.pnp` format, lear-pnp's anchor README): the 184-byte
+/// header, n 2D and 3D points and the inlier mask.
+fn seed_pnp(dir: &Path) -> anyhow::Result<PathBuf> {
+    let n = 20u32;
+    let mut b = lear_pnp::anchor::MAGIC.to_vec();
+    b.extend_from_slice(&1u32.to_le_bytes());
+    b.extend_from_slice(&n.to_le_bytes());
+    b.extend_from_slice(&7u64.to_le_bytes());
+    let mut f64s = vec![640.0, 480.0, 500.0, 500.0, 320.0, 240.0, 0.5, 0.1];
+    f64s.extend_from_slice(&[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.1, -0.2, 0.3]);
+    for i in 0..n {
+        f64s.extend_from_slice(&[100.0 + 10.0 * f64::from(i), 50.0 + 7.0 * f64::from(i)]);
+    }
+    for i in 0..n {
+        f64s.extend_from_slice(&[0.1 * f64::from(i), -0.05 * f64::from(i), 4.0 + 0.1 * f64::from(i)]);
+    }
+    for v in f64s {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
+    b.extend((0..n).map(|i| u8::from(i % 5 != 0)));
+    let path = dir.join("problem.pnp");
+    std::fs::write(&path, b)?;
+    Ok(path)
+}
+
 fn seed_scene_toml(dir: &Path) -> anyhow::Result<PathBuf> {
     let path = dir.join("scene.toml");
     std::fs::write(&path, lear_sim::preset("indoor", 1)?.to_toml())?;
@@ -347,6 +372,15 @@ fn readers() -> Vec<Target> {
         Target { name: "npy-points", reader: "point map .npy", text: false, weight: 30, optional: false, seed: seed_npy_points, read: |d| point_map(d, "map.npy") },
         Target { name: "events-csv", reader: "event CSV", text: true, weight: 40, optional: false, seed: seed_events_csv, read: |d| ok(lear_events::text_io::read_csv(&d.join("events.csv"))) },
         Target { name: "events-npy", reader: "event .npy", text: false, weight: 30, optional: false, seed: seed_events_npy, read: |d| ok(lear_events::text_io::read_npy(&d.join("events.npy"))) },
+        Target {
+            name: "pnp-problem",
+            reader: "PnP anchor problem (.pnp)",
+            text: false,
+            weight: 30,
+            optional: false,
+            seed: seed_pnp,
+            read: |d| ok(lear_pnp::anchor::read_problem(&d.join("problem.pnp"))),
+        },
         Target { name: "init-pose-csv", reader: "init-pose CSV", text: true, weight: 40, optional: false, seed: seed_init_pose_csv, read: |d| ok(lear_geom::read_init_pose_csv_by_id(&d.join("init.csv"))) },
         Target {
             name: "scene-toml",

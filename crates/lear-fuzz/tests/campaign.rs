@@ -48,7 +48,7 @@ fn the_harness_counts_and_saves_panics_crashes_and_hangs() {
 #[test]
 fn a_short_campaign_over_the_fast_readers_finds_nothing() {
     let out = tempfile::tempdir().unwrap();
-    let targets = "pcd-ascii,pcd-binary,pcd-binary-compressed,ply-ascii,ply-binary,npy-points,events-csv,events-npy,init-pose-csv,scene-toml,run-toml,dataset-toml,model-card";
+    let targets = "pcd-ascii,pcd-binary,pcd-binary-compressed,ply-ascii,ply-binary,npy-points,events-csv,events-npy,pnp-problem,init-pose-csv,scene-toml,run-toml,dataset-toml,model-card";
     let output = lear_fuzz().args(["run", "--targets", targets, "--inputs", "2600", "--out"]).arg(out.path()).output().unwrap();
     let report = String::from_utf8_lossy(&output.stdout);
     assert!(output.status.success(), "{report}\n{}", String::from_utf8_lossy(&output.stderr));
