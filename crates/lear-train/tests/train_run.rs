@@ -68,6 +68,22 @@ fn tiny_config(data: &Path, description: &Path) -> TrainConfig {
     }
 }
 
+/// The first training batch (two samples, loader seed 1, no curriculum) of `config`'s dataset.
+fn first_batch(config: &TrainConfig) -> Vec<lear_data::Sample> {
+    let dataset = open_dataset(config).unwrap();
+    let loader = LoaderConfig {
+        batch_size: 2,
+        seed: 1,
+        epoch: 0,
+        workers: 1,
+        prefetch: 1,
+        sample: config.sample_options(),
+        targets: Targets::Training,
+        draw: Draw::Train { perturbation: config.perturbation.range(), ramp: None, augment: config.augment },
+    };
+    Loader::new(&dataset, dataset.frames(Split::Train), loader).unwrap().next().unwrap().unwrap()
+}
+
 #[path = "common/run_compare.rs"]
 mod run_compare;
 use run_compare::{metrics_without_times, weights};
@@ -79,18 +95,7 @@ fn a_tiny_evloc_overfits_two_samples() {
     let (data, description) = dataset(root.path());
     let steps = 60;
     let config = TrainConfig { steps, optimizer: OptimizerConfig { lr: 2e-3, ..OptimizerConfig::default() }, ..tiny_config(&data, &description) };
-    let dataset = open_dataset(&config).unwrap();
-    let loader = LoaderConfig {
-        batch_size: 2,
-        seed: 1,
-        epoch: 0,
-        workers: 1,
-        prefetch: 1,
-        sample: config.sample_options(),
-        targets: Targets::Training,
-        draw: Draw::Train { perturbation: config.perturbation.range(), ramp: None, augment: config.augment },
-    };
-    let samples = Loader::new(&dataset, dataset.frames(Split::Train), loader).unwrap().next().unwrap().unwrap();
+    let samples = first_batch(&config);
     assert_eq!(samples.len(), 2);
     let mut trainer = Trainer::<BackboneEvent>::new(&config, &Device::flex()).unwrap();
     let mut losses = Vec::new();
@@ -114,18 +119,7 @@ fn a_nonfinite_step_leaves_the_weights_alone() {
     let root = tempfile::tempdir().unwrap();
     let (data, description) = dataset(root.path());
     let config = TrainConfig { steps: 4, ..tiny_config(&data, &description) };
-    let dataset = open_dataset(&config).unwrap();
-    let loader = LoaderConfig {
-        batch_size: 2,
-        seed: 1,
-        epoch: 0,
-        workers: 1,
-        prefetch: 1,
-        sample: config.sample_options(),
-        targets: Targets::Training,
-        draw: Draw::Train { perturbation: config.perturbation.range(), ramp: None, augment: config.augment },
-    };
-    let clean = Loader::new(&dataset, dataset.frames(Split::Train), loader).unwrap().next().unwrap().unwrap();
+    let clean = first_batch(&config);
     let mut poisoned = clean.clone();
     poisoned[1].event_input.data[7] = f32::NAN;
     let mut trainer = Trainer::<BackboneEvent>::new(&config, &Device::flex()).unwrap();
