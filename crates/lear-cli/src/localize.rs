@@ -196,6 +196,7 @@ pub(crate) fn run_request(
         if progress.is_hidden() && (done % 10 == 0 || done == total) {
             eprintln!("{done}/{total} frames, {fps:.2} fps");
         }
+        std::ops::ControlFlow::Continue(())
     })?;
     progress.finish_and_clear();
     let summary = summarise(&output, &model.weights.display().to_string(), model.arch.name(), tracking);

@@ -7,9 +7,9 @@
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, bail};
+use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
-use lear_sim::{M3edWriter, Scene, SimConfig, preset, preview_image, simulate};
+use lear_sim::{Scene, SimConfig, preset, simulate_to_folder};
 
 /// Flags of `lear simulate`.
 #[derive(clap::Args, Debug)]
@@ -53,9 +53,6 @@ fn read_config(path: Option<&Path>) -> anyhow::Result<SimConfig> {
 }
 
 /// Writes `bytes` to `path` atomically (lear-io).
-fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    lear_io::write_bytes(path, bytes).with_context(|| format!("writing {}", path.display()))
-}
 
 /// Runs `lear simulate`.
 pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
@@ -81,33 +78,23 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         None => preset(&args.preset, config.seed).context("choosing the scene")?,
     };
     let name = args.name.clone().unwrap_or_else(|| format!("sim_{}_{}", scene.name, config.seed));
-    if name.is_empty() || name.contains(['/', '\\']) {
-        bail!("--name {name:?} must be a plain file-name prefix");
-    }
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-    write_atomic(&args.out.join("resolved.toml"), toml::to_string_pretty(&config)?.as_bytes())?;
-    write_atomic(&args.out.join(format!("{name}_scene.toml")), scene.to_toml().as_bytes())?;
-
     let bar = ProgressBar::new(1000).with_style(ProgressStyle::with_template("{bar:40} {percent:>3}% {msg} eta {eta}")?);
     if !std::io::stderr().is_terminal() {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
     bar.set_message(format!("{name}: {} s at {}×{}", config.seconds, config.width, config.height));
-    let description = format!("lear-sim scene {} seed {}", scene.name, config.seed);
-    let mut writer = M3edWriter::create(&args.out, &name, &description).context("creating the data file")?;
     let started = std::time::Instant::now();
-    let seq = simulate(&scene, &config, &mut writer, &mut |f| bar.set_position((f * 1000.0) as u64)).context("simulating")?;
-    let paths = writer.finish(&seq).context("writing the M3ED files")?;
+    let written = simulate_to_folder(&args.out, &name, &scene, &config, &mut |f| {
+        bar.set_position((f * 1000.0) as u64);
+        std::ops::ControlFlow::Continue(())
+    })?;
     bar.finish_and_clear();
-    if let Some(img) = preview_image(&seq) {
-        let png = args.out.join(format!("{name}_preview.png"));
-        lear_io::write_with(&png, |part| img.save(part).map_err(std::io::Error::other)).with_context(|| format!("writing {}", png.display()))?;
-    }
+    let paths = &written.paths;
     tracing::info!(
-        events = seq.event_count,
-        frames = seq.frame_count,
-        map_points = seq.map.len(),
-        poses = seq.ts_us.len(),
+        events = written.events,
+        frames = written.frames,
+        map_points = written.map_points,
+        poses = written.poses,
         seconds = started.elapsed().as_secs_f64(),
         "wrote {}, {}, {}",
         paths.data.display(),

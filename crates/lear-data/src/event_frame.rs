@@ -85,10 +85,53 @@ pub fn event_frame_with(
         return Err(frame_err(format!("no events in the {} µs before t = {t_us} µs", opts.window_us)));
     }
     let (width, height) = reader.size();
-    let mut chain = FilterChain::lear(width, height, opts.threshold_us()).map_err(|e| frame_err(e.to_string()))?;
-    let filtered = chain.filter(events.as_ref()).map_err(|p| frame_err(format!("events at indices {range:?}: {p}")))?;
+    event_frame_of(events.as_ref(), width, height, opts, remap).map_err(|what| match what {
+        EventFrameProblem::Empty => frame_err(format!("none of the {} events before t = {t_us} µs passes STC and Trail", events.len())),
+        EventFrameProblem::Events(p) => frame_err(format!("events at indices {range:?}: {p}")),
+        EventFrameProblem::Threshold(e) => frame_err(e),
+    })
+}
+
+/// Why [`event_frame_of`] made no frame (the caller names the file and the frame).
+#[derive(Clone, Debug, PartialEq)]
+pub enum EventFrameProblem {
+    /// The filter threshold is out of range.
+    Threshold(String),
+    /// The events are not a stream (time order, lengths).
+    Events(lear_events::EventsProblem),
+    /// No event passed STC and Trail.
+    Empty,
+}
+
+impl std::fmt::Display for EventFrameProblem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            EventFrameProblem::Threshold(what) => write!(f, "{what}"),
+            EventFrameProblem::Events(p) => write!(f, "{p}"),
+            EventFrameProblem::Empty => write!(f, "no event passes STC and Trail"),
+        }
+    }
+}
+
+impl std::error::Error for EventFrameProblem {}
+
+/// LEAR's raw event frame (§6.3–§6.4) of events already cut to their window, from a
+/// `width × height` sensor: STC + Trail at `opts.threshold_us()` from a fresh state, the
+/// kept events moved by `remap` or binned to half resolution (`opts.half_resolution`), then
+/// the deblurred time surface. `opts.window_us` and `idx_cur_quirk` are the window's, which
+/// the caller has applied. The one builder of event frames: readers and the Python bindings
+/// call it.
+pub fn event_frame_of(
+    events: lear_events::EventsRef<'_>,
+    width: u32,
+    height: u32,
+    opts: &EventFrameOptions,
+    remap: Option<PixelMap<'_>>,
+) -> std::result::Result<(Frame, EventFrameStats), EventFrameProblem> {
+    let mut chain = FilterChain::lear(width, height, opts.threshold_us()).map_err(|e| EventFrameProblem::Threshold(e.to_string()))?;
+    let filtered = chain.filter(events).map_err(EventFrameProblem::Events)?;
     if filtered.is_empty() {
-        return Err(frame_err(format!("none of the {} events before t = {t_us} µs passes STC and Trail", events.len())));
+        return Err(EventFrameProblem::Empty);
     }
     let (filtered, (w, h)) = if let Some((map, w, h)) = remap {
         let mut moved = lear_events::Events::with_capacity(filtered.len());

@@ -73,7 +73,7 @@ pub mod sample;
 pub use dataset::{Dataset, FrameRef, Split};
 pub use description::{DatasetDescription, SequenceEntry, SequenceSplit};
 pub use error::DataError;
-pub use event_frame::EventFrameOptions;
+pub use event_frame::{EventFrameOptions, EventFrameProblem, event_frame_of};
 pub use frame::{Frame, FrameSource, M3edFrames};
 pub use loader::{Draw, Loader, LoaderConfig, PerturbationRamp};
 pub use local_map::MapRange;

@@ -37,13 +37,13 @@
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
-use lear_events::{Events, FilterChain, time_surface};
+use lear_events::Events;
 use lear_geom::PinholeCamera;
 use lear_h5::H5File;
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion};
 
 use crate::error::{DataError, Result};
-use crate::event_frame::{EventFrameOptions, EventFrameStats};
+use crate::event_frame::{EventFrameOptions, EventFrameProblem, EventFrameStats, event_frame_of};
 use crate::frame::{Frame, FrameSource};
 use crate::local_map::{BucketedMap, MapRange};
 use crate::m3ed::{Camera, pose_from_row_major};
@@ -417,13 +417,13 @@ impl MvsecFrames {
             return Err(self.frame_err(n, format!("no events in the {} µs before t = {t} s", self.options.window_us)));
         }
         let (w, h) = self.calib.resolution;
-        let mut chain = FilterChain::lear(w as u32, h as u32, self.options.threshold_us()).map_err(|e| self.frame_err(n, e.to_string()))?;
-        let filtered = chain.filter(events.as_ref()).map_err(|p| self.frame_err(n, format!("events at rows {range:?}: {p}")))?;
-        if filtered.is_empty() {
-            return Err(self.frame_err(n, format!("none of the {} events before t = {t} s passes STC and Trail", events.len())));
-        }
-        let surface = time_surface::deblurred(filtered.as_ref(), w, h);
-        Ok((surface, EventFrameStats { window_events: events.len(), filtered_events: filtered.len() }))
+        // MVSEC's 346×260 sensor is used at full resolution (the undistortion follows).
+        let options = EventFrameOptions { half_resolution: false, ..self.options };
+        event_frame_of(events.as_ref(), w as u32, h as u32, &options, None).map_err(|problem| match problem {
+            EventFrameProblem::Empty => self.frame_err(n, format!("none of the {} events before t = {t} s passes STC and Trail", events.len())),
+            EventFrameProblem::Events(p) => self.frame_err(n, format!("events at rows {range:?}: {p}")),
+            EventFrameProblem::Threshold(e) => self.frame_err(n, e),
+        })
     }
 }
 

@@ -18,6 +18,8 @@ pub enum LocalizeError {
     Argument { what: String },
     #[error("frame {frame} of {sequence}: {what}")]
     Frame { sequence: String, frame: usize, what: String },
+    #[error("stopped after {done} of {total} frames (interrupted); nothing was written")]
+    Stopped { done: usize, total: usize },
     #[error("cannot {action} {path}")]
     Io {
         action: &'static str,

@@ -17,6 +17,7 @@
 //! - [`error`]: [`LocalizeError`].
 //!
 //! ```no_run
+//! use std::ops::ControlFlow;
 //! use lear_localize::{InitPoses, LocalizeRequest, Model, ModelSource, RefineOptions, localize, open_sequence};
 //! # fn main() -> lear_localize::error::Result<()> {
 //! let device = burn::tensor::Device::flex();
@@ -30,7 +31,7 @@
 //!     keep_iterations_of: Vec::new(),
 //! };
 //! let frames = open_sequence(&request, &model)?;
-//! let output = localize(&model, &frames, &request, "track".as_ref(), &device, &mut |_, _, _| {})?;
+//! let output = localize(&model, &frames, &request, "track".as_ref(), &device, &mut |_, _, _| ControlFlow::Continue(()))?;
 //! println!("{} frames, lock lost at {:?}", output.frames.len(), output.lost_at);
 //! # Ok(()) }
 //! ```
@@ -46,6 +47,6 @@ pub mod tum;
 
 pub use error::LocalizeError;
 pub use model::{Model, ModelCard, ModelSource, default_model_dir, export_model};
-pub use refine::{FrameRefiner, RefineOptions, Refined};
+pub use refine::{FrameInput, FrameRefiner, RefineOptions, Refined, refine_frame};
 pub use run::{FrameStatus, InitPoses, LocalizeOutput, LocalizeRequest, LocalizedFrame, localize, open_sequence};
 pub use track::{ConstantVelocity, Convergence, LockMonitor, LockOptions, Probe};

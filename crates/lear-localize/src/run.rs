@@ -6,6 +6,7 @@
 //! network runs; the local map and the depth input depend on the initial pose and are built
 //! when it is known (in tracking, only after the previous frame is refined).
 
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 use std::time::Instant;
@@ -190,15 +191,16 @@ fn plan(frames: &M3edFrames, init: &InitPoses, source: &Path) -> Result<Vec<(usi
     }
 }
 
-/// Runs the job. `on_frame(done, total, frame)` sees each frame as it is finished; `source`
-/// names where the initial poses came from (for errors).
+/// Runs the job. `on_frame(done, total, frame)` sees each frame as it is finished and may stop
+/// the job ([`ControlFlow::Break`]: [`LocalizeError::Stopped`]); `source` names where the
+/// initial poses came from (for errors).
 pub fn localize(
     model: &Model,
     frames: &M3edFrames,
     request: &LocalizeRequest,
     init_source: &Path,
     device: &Device,
-    on_frame: &mut dyn FnMut(usize, usize, &LocalizedFrame),
+    on_frame: &mut dyn FnMut(usize, usize, &LocalizedFrame) -> ControlFlow<()>,
 ) -> Result<LocalizeOutput> {
     let refiner = FrameRefiner::new(model, frames, &request.refine, device)?;
     let planned = plan(frames, &request.init, init_source)?;
@@ -273,8 +275,11 @@ pub fn localize(
             }
             let lost = matches!(status, FrameStatus::Lost(_));
             let frame = LocalizedFrame { refined, status, pose, convergence, probe_ms };
-            on_frame(k + 1, total, &frame);
+            let flow = on_frame(k + 1, total, &frame);
             out.push(frame);
+            if flow.is_break() {
+                return Err(LocalizeError::Stopped { done: k + 1, total });
+            }
             if lost {
                 lost_at = Some(*id);
                 break;

@@ -2,6 +2,7 @@
 //! a small untrained network: the initial-pose semantics, the files and their contents, closed-loop
 //! tracking's loss of lock, and the bad inputs that must fail cleanly without writing anything.
 
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
 use burn::tensor::Device;
@@ -9,8 +10,9 @@ use lear_data::Camera;
 use lear_geom::{Perturbation, PerturbationRange};
 use lear_localize::report::{summarise, write_outputs};
 use lear_localize::tum::read_tum;
-use lear_localize::{FrameStatus, InitPoses, LocalizeRequest, LockOptions, Model, ModelCard, ModelSource, RefineOptions, localize, open_sequence};
+use lear_localize::{FrameInput, FrameStatus, InitPoses, LocalizeRequest, LockOptions, Model, ModelCard, ModelSource, RefineOptions, localize, open_sequence, refine_frame};
 use lear_net::{BackboneEdgeFF, BackboneEvent, LearConfig, NetConfig};
+use nalgebra::{Isometry3, Vector3};
 use lear_sim::{LidarConfig, M3edWriter, SimConfig, preset, simulate};
 
 const SEQ: &str = "sim_indoor_3";
@@ -61,7 +63,7 @@ fn rows_give_the_official_initial_poses_and_every_file() {
     // Frame 3 has no row: skipped. Rows in any order.
     let req = request(&seq_dir, InitPoses::Rows(vec![(4, p4), (2, p2)]));
     let frames = open_sequence(&req, &model).unwrap();
-    let output = localize(&model, &frames, &req, Path::new("rows.csv"), &device, &mut |_, _, _| {}).unwrap();
+    let output = localize(&model, &frames, &req, Path::new("rows.csv"), &device, &mut |_, _, _| ControlFlow::Continue(())).unwrap();
     assert_eq!(output.frames.iter().map(|f| f.refined.result.index).collect::<Vec<_>>(), vec![4, 2]);
     assert_eq!(output.size, (64, 48));
 
@@ -122,7 +124,7 @@ fn tracking_with_an_untrained_network_reports_the_loss_of_lock() {
     let mut req = request(&seq_dir, init);
     req.refine.gt_flow = false;
     let frames = open_sequence(&req, &model).unwrap();
-    let output = localize(&model, &frames, &req, Path::new("--track"), &device, &mut |_, _, _| {}).unwrap();
+    let output = localize(&model, &frames, &req, Path::new("--track"), &device, &mut |_, _, _| ControlFlow::Continue(())).unwrap();
     let statuses: Vec<&str> = output.frames.iter().map(|f| f.status.word()).collect();
     assert_eq!(statuses, vec!["coasting", "lost"], "{:?}", output.frames.iter().map(|f| &f.status).collect::<Vec<_>>());
     assert_eq!(output.lost_at, Some(2));
@@ -157,7 +159,7 @@ fn the_convergence_probe_loses_the_lock_of_a_network_that_does_not_localise() {
     req.refine.flow_match = lear_pnp::FlowMatchMode::SubPixel;
     req.refine.gt_flow = false;
     let frames = open_sequence(&req, &model).unwrap();
-    let output = localize(&model, &frames, &req, Path::new("--track"), &device, &mut |_, _, _| {}).unwrap();
+    let output = localize(&model, &frames, &req, Path::new("--track"), &device, &mut |_, _, _| ControlFlow::Continue(())).unwrap();
     let reasons: Vec<&str> = output.frames.iter().map(|f| f.status.reason()).collect();
     assert_eq!(output.frames.len(), 2, "{reasons:?}");
     assert!(reasons.iter().all(|r| r.contains("does not converge")), "{reasons:?}");
@@ -190,7 +192,7 @@ fn a_track_on_the_gt_flow_converges_and_stays_locked() {
     req.refine.flow_source = lear_train::eval::FlowSource::GroundTruth;
     req.refine.size = Some((96, 72));
     let frames = open_sequence(&req, &model).unwrap();
-    let output = localize(&model, &frames, &req, Path::new("--track"), &device, &mut |_, _, _| {}).unwrap();
+    let output = localize(&model, &frames, &req, Path::new("--track"), &device, &mut |_, _, _| ControlFlow::Continue(())).unwrap();
     let statuses: Vec<String> = output.frames.iter().map(|f| format!("{} {}", f.status.word(), f.status.reason())).collect();
     assert_eq!(output.lost_at, None, "{statuses:?}");
     assert_eq!(output.frames.len(), frames.len() - 2);
@@ -223,7 +225,7 @@ fn passes_refine_from_the_previous_pose_and_score_against_the_first_start() {
         req.refine.size = Some((96, 72));
         req.refine.passes = passes;
         let frames = open_sequence(&req, &model).unwrap();
-        localize(&model, &frames, &req, Path::new("rows"), &device, &mut |_, _, _| {}).unwrap()
+        localize(&model, &frames, &req, Path::new("rows"), &device, &mut |_, _, _| ControlFlow::Continue(())).unwrap()
     };
     let (one, two) = (run(1), run(2));
     for (a, b) in one.frames.iter().zip(&two.frames) {
@@ -239,7 +241,7 @@ fn passes_refine_from_the_previous_pose_and_score_against_the_first_start() {
     let mut req = request(&seq_dir, InitPoses::Rows(vec![(2, p)]));
     req.refine = zero;
     let frames = open_sequence(&req, &model).unwrap();
-    let err = localize(&model, &frames, &req, Path::new("rows"), &device, &mut |_, _, _| {}).unwrap_err().to_string();
+    let err = localize(&model, &frames, &req, Path::new("rows"), &device, &mut |_, _, _| ControlFlow::Continue(())).unwrap_err().to_string();
     assert!(err.contains("passes"), "{err}");
 }
 
@@ -261,7 +263,7 @@ fn bad_inputs_fail_with_the_file_named_and_nothing_written() {
     // A network input larger than the event frames.
     let mut req = request(&seq_dir, InitPoses::Rows(vec![(2, Perturbation::IDENTITY)]));
     req.refine.size = Some((512, 288));
-    let err = localize(&model, &frames, &req, Path::new("x"), &device, &mut |_, _, _| {}).unwrap_err().to_string();
+    let err = localize(&model, &frames, &req, Path::new("x"), &device, &mut |_, _, _| ControlFlow::Continue(())).unwrap_err().to_string();
     assert!(err.contains("512×288") && err.contains("96×72"), "{err}");
 
     // A model file whose header names one architecture and whose tensors are another's.
@@ -275,4 +277,68 @@ fn bad_inputs_fail_with_the_file_named_and_nothing_written() {
     std::fs::remove_file(seq_dir.join(format!("{SEQ}_global.pcd"))).unwrap();
     let err = open_sequence(&req, &model).err().expect("a missing map").to_string();
     assert!(err.contains(&format!("{SEQ}_global.pcd")), "{err}");
+}
+
+#[test]
+fn an_in_memory_frame_with_zero_flow_keeps_its_initial_pose() {
+    // Zero flow with sub-pixel matching observes every depth pixel where it is: the correction
+    // is the identity, and the result must be the initial pose (a result composed the wrong
+    // way round, or left in the initial camera's frame, is not); a map moved into the wrong
+    // frame leaves too few points in view for the matches asserted.
+    let device = Device::flex();
+    let dir = tempfile::tempdir().unwrap();
+    let seq_dir = dir.path().join("seq");
+    simulate_into(&seq_dir);
+    let model = Model::load(&ModelSource::Path(lear_folder(dir.path(), &device)), &device).unwrap();
+    let req = request(&seq_dir, InitPoses::Rows(vec![]));
+    let frames = open_sequence(&req, &model).unwrap();
+    let n = 3;
+    let (_, event_frame, _) = frames.event_frame(n).unwrap();
+    let cam_from_cam0 = frames.cam_from_cam0(n);
+    // The map in the world frame (the first GT camera C0).
+    let map_world: Vec<_> = frames.local_map(n).iter().map(|p| (cam_from_cam0.inverse() * p.cast::<f64>()).cast::<f32>()).collect();
+    let init = Isometry3::new(Vector3::new(0.05, -0.02, 0.03), Vector3::new(0.01, -0.02, 0.015)) * cam_from_cam0;
+    let input = FrameInput { camera: frames.camera(), event_frame, map_world: &map_world, init_cam_from_world: init, t_us: 7 };
+    let options = RefineOptions {
+        flow_source: lear_train::eval::FlowSource::Zero,
+        flow_match: lear_pnp::FlowMatchMode::SubPixel,
+        size: Some((64, 48)),
+        ..RefineOptions::default()
+    };
+    let refined = refine_frame(&model, &options, &input, &device).unwrap();
+    let pose = refined.result.refined_from_cam0.expect("a pose");
+    let moved = pose * init.inverse();
+    // Not to rounding: the official PnP camera is SIMPLE_PINHOLE with fx for both axes
+    // (lear-reference.md §8.2), the simulated camera has fy = fx + 0.2 px, a 0.04 % bias in y.
+    assert!(moved.translation.vector.norm() < 1e-3 && moved.rotation.angle() < 1e-4, "moved {moved:?}");
+    assert!(refined.result.refined.unwrap().translation_cm < 0.1);
+    assert!(refined.result.matches > 20 && refined.result.inliers == refined.result.matches);
+    assert_eq!(refined.ts_us, 7);
+
+    // A GT flow needs a ground truth; a map without points gives a failed frame, not an error.
+    let gt = RefineOptions { gt_flow: true, ..options.clone() };
+    assert!(refine_frame(&model, &gt, &input, &device).unwrap_err().to_string().contains("no ground truth"));
+    let empty = FrameInput { map_world: &[], ..input.clone() };
+    let failed = refine_frame(&model, &options, &empty, &device).unwrap();
+    assert!(failed.result.refined_from_cam0.is_none() && failed.result.failure.is_some());
+}
+
+#[test]
+fn a_stopped_job_returns_an_error_after_the_frame_it_stopped_at() {
+    let device = Device::flex();
+    let dir = tempfile::tempdir().unwrap();
+    let seq_dir = dir.path().join("seq");
+    simulate_into(&seq_dir);
+    let model = Model::load(&ModelSource::Path(lear_folder(dir.path(), &device)), &device).unwrap();
+    let p = Perturbation { tx: 0.1, ty: 0.0, tz: 0.0, rx: 0.0, ry: 0.0, rz: 0.0 };
+    let req = request(&seq_dir, InitPoses::Rows(vec![(2, p), (3, p), (4, p)]));
+    let frames = open_sequence(&req, &model).unwrap();
+    let mut seen = 0;
+    let err = localize(&model, &frames, &req, Path::new("rows"), &device, &mut |done, _, _| {
+        seen = done;
+        if done == 2 { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
+    })
+    .unwrap_err();
+    assert_eq!(seen, 2);
+    assert!(matches!(err, lear_localize::LocalizeError::Stopped { done: 2, total: 3 }), "{err}");
 }

@@ -13,6 +13,7 @@
 //! - [`lidar`]: the spinning LiDAR and the global map in L0: per-sweep voxel grids, concatenated (§1.5, §5.5).
 //! - [`sequence`]: one whole sequence: adaptive frame sampling, events, LiDAR map, GT poses (§5.6).
 //! - [`m3ed_writer`]: the `<seq>_data.h5`, `<seq>_pose_gt.h5`, `<seq>_global.pcd` files (§1).
+//! - [`folder`]: a whole simulation written to a folder (settings, scene, M3ED files, preview).
 //! - [`preview`]: the preview PNG: frame, event image, bird's-eye map with the trajectory.
 //! - [`presets`]: the `indoor`, `corridor`, `outdoor` and `forest` scenes, varied by seed.
 //!
@@ -44,6 +45,7 @@
 #![warn(missing_docs)]
 
 pub mod esim;
+pub mod folder;
 pub mod intersect;
 pub mod lidar;
 pub mod m3ed_writer;
@@ -56,6 +58,7 @@ pub mod sequence;
 pub mod texture;
 pub mod trajectory;
 
+pub use folder::{FolderError, FolderOutput, simulate_to_folder};
 pub use esim::{Esim, EsimConfig, SimEvent, log_frame};
 pub use intersect::{Hit, World};
 pub use m3ed_writer::{M3edPaths, M3edWriter, WriteError};

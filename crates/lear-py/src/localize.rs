@@ -1,0 +1,260 @@
+//! The localiser from Python: `Localizer(model).refine(...)` on one frame held in memory, and
+//! `lear.localize(...)`, the `lear localize` job over a sequence folder with the same files
+//! (lear-localize; lear-reference.md §4–§9).
+
+use std::ops::ControlFlow;
+use std::path::PathBuf;
+use std::sync::Mutex;
+
+use burn::tensor::Device;
+use lear_data::{Camera, event_frame_of};
+use lear_geom::{Perturbation, PerturbationRange, read_init_pose_csv_by_id};
+use lear_localize::report::{summarise, write_outputs};
+use lear_localize::{FrameInput, InitPoses, LocalizeError, LocalizeRequest, LockOptions, Model, ModelSource, RefineOptions, localize as run_localize, open_sequence, refine_frame};
+use lear_pnp::FlowMatchMode;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyDictMethods};
+
+use crate::convert::{camera_arg, events_arg, points_arg, pose_arg, pose_to_py};
+use crate::error::{lear_err, value_err};
+
+/// The device of a backend name.
+fn device(backend: &str) -> PyResult<Device> {
+    match backend {
+        #[cfg(feature = "flex")]
+        "flex" => Ok(Device::flex()),
+        #[cfg(feature = "tch")]
+        #[allow(deprecated)] // burn-tch is deprecated in 0.22 but is our LibTorch path
+        "tch" => Ok(Device::libtorch()),
+        #[cfg(feature = "tch")]
+        #[allow(deprecated)]
+        "tch-cuda" => Ok(Device::libtorch_cuda(0)),
+        other => Err(value_err(format!("backend {other:?}: this build has {}", built_backends().join(", ")))),
+    }
+}
+
+/// The backends this build has.
+fn built_backends() -> Vec<&'static str> {
+    let mut names = Vec::new();
+    if cfg!(feature = "flex") {
+        names.push("flex");
+    }
+    if cfg!(feature = "tch") {
+        names.extend(["tch", "tch-cuda"]);
+    }
+    names
+}
+
+/// The model source of a Python argument: "default" or a path.
+fn model_source(model: &str) -> ModelSource {
+    if model == "default" { ModelSource::Default } else { ModelSource::Path(PathBuf::from(model)) }
+}
+
+/// The refinement options of the keyword arguments.
+fn refine_options(iters: Option<usize>, flow2pose: &str, passes: usize, size: Option<(usize, usize)>) -> PyResult<RefineOptions> {
+    let flow_match: FlowMatchMode = flow2pose.parse().map_err(value_err)?;
+    if passes == 0 {
+        return Err(value_err("passes must be at least 1"));
+    }
+    if iters == Some(0) {
+        return Err(value_err("iters must be at least 1"));
+    }
+    Ok(RefineOptions { iters, flow_match, passes, size, ..RefineOptions::default() })
+}
+
+/// A trained network (LEAR or EVLoc) that refines an event camera's pose against a LiDAR map.
+/// `model`: "default" (the model shipped with lear; `LEAR_DEFAULT_MODEL` overrides where it is
+/// looked for), a model folder of `lear export`, a model file, or a training checkpoint or run
+/// folder. `backend`: "flex" (pure Rust, CPU), or "tch" / "tch-cuda" in a LibTorch build.
+#[pyclass(module = "lear", frozen)]
+pub struct Localizer {
+    // Boxed: the network's buffers are 64-byte aligned, more than a Python object guarantees.
+    model: Box<Mutex<Model>>,
+    device: Box<Device>,
+}
+
+#[pymethods]
+impl Localizer {
+    #[new]
+    #[pyo3(signature = (model="default", backend="flex"))]
+    fn new(py: Python<'_>, model: &str, backend: &str) -> PyResult<Self> {
+        let device = device(backend)?;
+        let source = model_source(model);
+        let loaded = py.detach(|| Model::load(&source, &device)).map_err(lear_err)?;
+        Ok(Localizer { model: Box::new(Mutex::new(loaded)), device: Box::new(device) })
+    }
+
+    /// The architecture ("lear", "evloc", ...).
+    #[getter]
+    fn arch(&self) -> String {
+        self.model.lock().unwrap_or_else(|p| p.into_inner()).arch.name().to_string()
+    }
+
+    /// The model card: network input size, depth normalisation, iterations, event-frame
+    /// settings and provenance, as a dict.
+    #[getter]
+    fn card<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let model = self.model.lock().unwrap_or_else(|p| p.into_inner());
+        let text = toml::to_string(&model.card).map_err(|e| value_err(e.to_string()))?;
+        drop(model);
+        let json = serde_json::to_string(&toml::from_str::<serde_json::Value>(&text).map_err(|e| value_err(e.to_string()))?)
+            .map_err(|e| value_err(e.to_string()))?;
+        py.import("json")?.call_method1("loads", (json,))
+    }
+
+    /// Refines one frame. `events`: the events of the frame's window (dict of columns or
+    /// structured array; the official window is the 100 ms before the frame time) on the
+    /// sensor `camera` (PoseLib's dict with width and height; M3ED's EVK4 is 1280×720), filtered
+    /// and turned into LEAR's event frame with the model's settings (half resolution for the
+    /// shipped model). `local_map`: (N, 3) LiDAR points around the camera in the world frame,
+    /// metres. `init_pose`: the initial camera pose, 4×4 camera from world. `passes`: each
+    /// pass after the first starts from the pose of the one before. `size`: the network input
+    /// (width, height), multiples of 8 (default the model's crop). Returns a dict:
+    /// `cam_from_world` (4×4, or None when Flow2Pose failed), `failure` (why, or None),
+    /// `matches`, `inliers`, `correction_cm` and `correction_deg` (how far the pose moved),
+    /// `encode_ms`, `iterate_ms`, `pnp_ms`, `build_ms`.
+    #[pyo3(signature = (events, local_map, camera, init_pose, t_us=0, iters=None, flow2pose="official", passes=1, size=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn refine<'py>(
+        &self,
+        py: Python<'py>,
+        events: &Bound<'py, PyAny>,
+        local_map: &Bound<'py, PyAny>,
+        camera: &Bound<'py, PyAny>,
+        init_pose: &Bound<'py, PyAny>,
+        t_us: i64,
+        iters: Option<usize>,
+        flow2pose: &str,
+        passes: usize,
+        size: Option<(usize, usize)>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let sensor = camera_arg(camera, true)?.pinhole;
+        let events = events_arg(events)?;
+        let view = events.as_ref();
+        let map = points_arg(local_map, "local_map")?;
+        let init = pose_arg(init_pose, "init_pose")?;
+        let options = refine_options(iters, flow2pose, passes, size)?;
+        let model: &Mutex<Model> = &self.model;
+        let device: &Device = &self.device;
+        let refined = py.detach(|| -> Result<_, String> {
+            let model = model.lock().unwrap_or_else(|p| p.into_inner());
+            let opts = model.card.events;
+            let (width, height) = (sensor.width as u32, sensor.height as u32);
+            let (event_frame, _) = event_frame_of(view, width, height, &opts, None).map_err(|p| format!("events: {p}"))?;
+            let frame_camera = if opts.half_resolution {
+                let (w, h) = lear_events::half_size(width, height);
+                lear_geom::PinholeCamera::new(sensor.fx * 0.5, sensor.fy * 0.5, sensor.cx * 0.5, sensor.cy * 0.5, w as usize, h as usize)
+            } else {
+                sensor
+            };
+            let input = FrameInput { camera: frame_camera, event_frame, map_world: &map, init_cam_from_world: init, t_us };
+            refine_frame(&model, &options, &input, device).map_err(|e| crate::error::message(&e))
+        });
+        let refined = refined.map_err(crate::error::LearError::new_err)?;
+        let r = &refined.result;
+        let out = PyDict::new(py);
+        out.set_item("cam_from_world", r.refined_from_cam0.as_ref().map(|p| pose_to_py(py, p)).transpose()?)?;
+        out.set_item("failure", r.failure.clone())?;
+        out.set_item("matches", r.matches)?;
+        out.set_item("inliers", r.inliers)?;
+        out.set_item("correction_cm", r.refined.as_ref().map(|e| e.translation_cm))?;
+        out.set_item("correction_deg", r.refined.as_ref().map(|e| e.rotation_deg))?;
+        out.set_item("encode_ms", r.encode_ms)?;
+        out.set_item("iterate_ms", r.iterate_ms)?;
+        out.set_item("pnp_ms", r.pnp_ms)?;
+        out.set_item("build_ms", refined.build_ms)?;
+        Ok(out)
+    }
+
+    fn __repr__(&self) -> String {
+        let model = self.model.lock().unwrap_or_else(|p| p.into_inner());
+        format!("Localizer(arch={:?}, weights={:?})", model.arch.name(), model.weights.display().to_string())
+    }
+}
+
+/// Parses `(frame, tx, ty, tz, rx, ry, rz)`.
+fn single_init(pose: &[f64]) -> PyResult<(usize, Perturbation)> {
+    let [frame, tx, ty, tz, rx, ry, rz] = pose else {
+        return Err(value_err(format!("init_pose has {} values, expected (frame, tx, ty, tz, rx, ry, rz): metres and radians", pose.len())));
+    };
+    if frame.fract() != 0.0 || *frame < 0.0 || ![tx, ty, tz, rx, ry, rz].iter().all(|v| v.is_finite()) {
+        return Err(value_err(format!("init_pose {pose:?}: frame must be a GT pose index and the rest finite")));
+    }
+    Ok((*frame as usize, Perturbation { tx: *tx, ty: *ty, tz: *tz, rx: *rx, ry: *ry, rz: *rz }))
+}
+
+/// `lear localize` from Python: refines the event camera's pose for every frame of the
+/// sequence folder `sequence` (M3ED layout, real or `lear.simulate`'s) and writes the command's
+/// files into `out` (`refined.tum`, `initial.tum`, `gt.tum`, `errors.csv`, `summary.json`,
+/// `trajectory.png`). Initial poses: `init_poses` (a CSV `id,tx,ty,tz,rx,ry,rz`, the official
+/// perturbations of GT pose `id`), `init_pose` (one frame: `(frame, tx, ty, tz, rx, ry, rz)`),
+/// or `track=True` (closed-loop tracking from a perturbed first frame drawn with `seed` within
+/// `max_r_deg` / `max_t` m, or from `init_pose`). Ctrl-C stops it between frames
+/// (KeyboardInterrupt; nothing is written). `size`: the network input (width, height), as
+/// `--size`. Returns `summary.json` as a dict.
+#[pyfunction]
+#[pyo3(signature = (sequence, out, model="default", init_poses=None, init_pose=None, track=false, seed=0, max_r_deg=5.0, max_t=0.5, iters=None, flow2pose="official", passes=1, camera="left", name=None, backend="flex", size=None))]
+#[allow(clippy::too_many_arguments)] // the flags of `lear localize`
+pub fn localize<'py>(
+    py: Python<'py>,
+    sequence: PathBuf,
+    out: PathBuf,
+    model: &str,
+    init_poses: Option<PathBuf>,
+    init_pose: Option<Vec<f64>>,
+    track: bool,
+    seed: u64,
+    max_r_deg: f64,
+    max_t: f64,
+    iters: Option<usize>,
+    flow2pose: &str,
+    passes: usize,
+    camera: &str,
+    name: Option<String>,
+    backend: &str,
+    size: Option<(usize, usize)>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let device = device(backend)?;
+    let refine = refine_options(iters, flow2pose, passes, size)?;
+    let camera: Camera = camera.parse().map_err(|e: String| value_err(e))?;
+    let single = init_pose.as_deref().map(single_init).transpose()?;
+    let (init, source) = if track {
+        let range = PerturbationRange { max_r_deg, max_t };
+        (InitPoses::Track { start: single, range, seed, lock: LockOptions::default() }, PathBuf::from("track"))
+    } else if let Some(path) = &init_poses {
+        let rows = read_init_pose_csv_by_id(path).map_err(lear_err)?;
+        if rows.is_empty() {
+            return Err(value_err(format!("{}: no rows", path.display())));
+        }
+        (InitPoses::Rows(rows.into_iter().map(|r| (r.id, r.perturbation)).collect()), path.clone())
+    } else if let Some(one) = single {
+        (InitPoses::Rows(vec![one]), PathBuf::from("init_pose"))
+    } else {
+        return Err(value_err("no initial poses: give init_poses (CSV), init_pose (frame, tx, ty, tz, rx, ry, rz) or track=True"));
+    };
+    let tracking = track;
+    let request = LocalizeRequest { sequence, name, camera, init, refine, keep_iterations_of: Vec::new() };
+    let source_model = model_source(model);
+    let interrupt: Mutex<Option<PyErr>> = Mutex::new(None);
+    let summary = py.detach(|| -> Result<String, LocalizeError> {
+        let model = Model::load(&source_model, &device)?;
+        let frames = open_sequence(&request, &model)?;
+        let output = run_localize(&model, &frames, &request, &source, &device, &mut |_, _, _| match Python::attach(|py| py.check_signals()) {
+            Ok(()) => ControlFlow::Continue(()),
+            Err(e) => {
+                *interrupt.lock().unwrap_or_else(|p| p.into_inner()) = Some(e);
+                ControlFlow::Break(())
+            }
+        })?;
+        let summary = summarise(&output, &model.weights.display().to_string(), model.arch.name(), tracking);
+        write_outputs(&out, &output, &summary)?;
+        serde_json::to_string(&summary).map_err(|e| LocalizeError::Argument { what: e.to_string() })
+    });
+    let summary = match summary {
+        Err(LocalizeError::Stopped { .. }) if interrupt.lock().map(|i| i.is_some()).unwrap_or(false) => {
+            return Err(interrupt.into_inner().unwrap_or_else(|p| p.into_inner()).expect("checked"));
+        }
+        other => other.map_err(lear_err)?,
+    };
+    py.import("json")?.call_method1("loads", (summary,))
+}

@@ -1,0 +1,100 @@
+//! The synthetic world from Python: `lear.simulate` writes a complete sequence in the M3ED
+//! layout (events, LiDAR map, GT poses, calibration; data-formats.md §5), as `lear simulate`
+//! does, through the same function (`lear_sim::simulate_to_folder`).
+
+use std::ops::ControlFlow;
+use std::path::PathBuf;
+use std::sync::Mutex;
+
+use lear_sim::{FolderError, Scene, SimConfig, preset, simulate_to_folder};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyDictMethods};
+
+use crate::error::{lear_err, value_err};
+
+/// Simulates a sequence into the folder `out` (created if missing), as `lear simulate`: the
+/// `preset` scene ("indoor", "corridor", "outdoor", "forest", varied by `seed`) or a scene
+/// TOML file `scene`, for `seconds` of an event camera of `width × height` px (defaults: the
+/// simulator's, or those of the settings file `config`), `noise` adds the sensor's noise
+/// events. Writes `<name>_data.h5`, `<name>_pose_gt.h5`, `<name>_global.pcd` (M3ED layout),
+/// the scene, the resolved settings and a preview PNG, each atomically; `name` defaults to
+/// `sim_<scene>_<seed>`. Runs without the GIL; Ctrl-C stops it (KeyboardInterrupt) and leaves
+/// no file under a final name. Returns a dict of the paths and counts.
+#[pyfunction]
+#[pyo3(signature = (out, preset="indoor", seconds=None, seed=None, width=None, height=None, noise=false, scene=None, name=None, config=None))]
+#[allow(clippy::too_many_arguments)] // the flags of `lear simulate`
+pub fn simulate<'py>(
+    py: Python<'py>,
+    out: PathBuf,
+    preset: &str,
+    seconds: Option<f64>,
+    seed: Option<u64>,
+    width: Option<usize>,
+    height: Option<usize>,
+    noise: bool,
+    scene: Option<PathBuf>,
+    name: Option<String>,
+    config: Option<PathBuf>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let mut settings = match &config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path).map_err(|e| lear_err(FolderError::Io { path: path.clone(), source: e }))?;
+            toml::from_str::<SimConfig>(&text).map_err(|e| value_err(format!("{}: {e}", path.display())))?
+        }
+        None => SimConfig::default(),
+    };
+    if let Some(v) = seconds {
+        settings.seconds = v;
+    }
+    if let Some(v) = seed {
+        settings.seed = v;
+    }
+    if let Some(v) = width {
+        settings.width = v;
+    }
+    if let Some(v) = height {
+        settings.height = v;
+    }
+    if noise {
+        settings.esim = settings.esim.with_noise();
+    }
+    let world = match &scene {
+        Some(path) => Scene::from_file(path).map_err(lear_err)?,
+        None => self::preset_scene(preset, settings.seed)?,
+    };
+    let name = name.unwrap_or_else(|| format!("sim_{}_{}", world.name, settings.seed));
+    let interrupt: Mutex<Option<PyErr>> = Mutex::new(None);
+    let written = py.detach(|| {
+        simulate_to_folder(&out, &name, &world, &settings, &mut |_| {
+            // Signals are only seen with the GIL: take it briefly at each progress report.
+            match Python::attach(|py| py.check_signals()) {
+                Ok(()) => ControlFlow::Continue(()),
+                Err(e) => {
+                    *interrupt.lock().unwrap_or_else(|p| p.into_inner()) = Some(e);
+                    ControlFlow::Break(())
+                }
+            }
+        })
+    });
+    let written = match written {
+        Err(FolderError::Stopped) => return Err(interrupt.into_inner().unwrap_or_else(|p| p.into_inner()).unwrap_or_else(|| lear_err(FolderError::Stopped))),
+        other => other.map_err(lear_err)?,
+    };
+    let dict = PyDict::new(py);
+    dict.set_item("name", &name)?;
+    dict.set_item("dir", &out)?;
+    dict.set_item("data", &written.paths.data)?;
+    dict.set_item("pose_gt", &written.paths.pose_gt)?;
+    dict.set_item("global_map", &written.paths.global_map)?;
+    dict.set_item("preview", &written.preview)?;
+    dict.set_item("events", written.events)?;
+    dict.set_item("frames", written.frames)?;
+    dict.set_item("map_points", written.map_points)?;
+    dict.set_item("poses", written.poses)?;
+    Ok(dict)
+}
+
+/// A preset scene, or a `ValueError` listing the presets.
+fn preset_scene(name: &str, seed: u64) -> PyResult<Scene> {
+    preset(name, seed).map_err(|e| value_err(format!("{e} (presets: {})", lear_sim::PRESETS.join(", "))))
+}
