@@ -19,7 +19,7 @@ if [ ! -x "$venv/bin/python" ]; then
 fi
 "$venv/bin/pip" install -q --disable-pip-version-check "maturin>=1.9,<2" numpy pytest h5py
 rm -rf "$target/wheels"
-"$venv/bin/maturin" build --quiet --manifest-path crates/lear-py/Cargo.toml --profile dev --locked --out "$target/wheels"
+"$venv/bin/maturin" build --quiet --manifest-path crates/lear-py/Cargo.toml --profile dev --locked --compatibility linux --auditwheel skip --out "$target/wheels"
 "$venv/bin/pip" install -q --disable-pip-version-check --force-reinstall --no-deps "$target"/wheels/lear-*.whl
 cargo build --locked -p lear-cli
 LEAR_BIN="$target/debug/lear" "$venv/bin/python" -m pytest -q -p no:cacheprovider crates/lear-py/tests
