@@ -67,7 +67,8 @@ def event_frame(
     events: Events, width: int, height: int, threshold_us: int = 10_000, half_resolution: bool = True
 ) -> npt.NDArray[np.float32]:
     """LEAR's raw event frame of one window: STC + Trail, half resolution, deblurred time
-    surface; (2, H, W) or (2, H/2, W/2) float32, not normalised."""
+    surface; float32 (2, H, W), or (2, ceil(H/2), ceil(W/2)) at half resolution; not
+    normalised."""
 
 def depth_image(
     points: npt.ArrayLike,
@@ -97,9 +98,13 @@ class CameraPose:
     @property
     def q(self) -> npt.NDArray[np.float64]:
         """Unit quaternion (w, x, y, z)."""
+    @q.setter
+    def q(self, value: Sequence[float]) -> None: ...
     @property
     def t(self) -> npt.NDArray[np.float64]:
         """Translation, metres."""
+    @t.setter
+    def t(self, value: Sequence[float]) -> None: ...
     @property
     def R(self) -> npt.NDArray[np.float64]:
         """3x3 rotation."""
@@ -119,7 +124,7 @@ def estimate_absolute_pose(
     bundle_opt: Optional[Mapping[str, Any]] = None,
 ) -> Tuple[CameraPose, dict]:
     """PoseLib 2.0.5's call: LO-MSAC (P3P) + robust LM; info has ``inliers``, ``num_inliers``,
-    ``inlier_ratio``, ``iterations``, ``refinements``, ``model_score``."""
+    ``inlier_ratio``, ``iterations``, ``refinements``, ``model_score`` and ``bundle_iterations``."""
 
 def simulate(
     out: Path,
@@ -177,6 +182,13 @@ def localize(
     name: Optional[str] = None,
     backend: str = "flex",
     size: Optional[Tuple[int, int]] = None,
+    epe: bool = False,
+    gt_flow: bool = False,
+    probe_every: int = 1,
+    probe_deg: float = 2.0,
+    probe_m: float = 0.2,
+    max_contraction: float = 0.5,
+    figure_frames: Sequence[int] = (),
 ) -> dict:
-    """``lear localize`` on a sequence folder; writes its files into ``out`` and returns
-    ``summary.json`` as a dict."""
+    """``lear localize`` on a sequence folder (the flags of the same names); writes its files
+    into ``out`` and returns ``summary.json`` as a dict."""

@@ -105,7 +105,9 @@ def main():
                                  "t": ev["t"].astype("timedelta64[us]"), "polarity": ev["p"].astype(np.int8) * 2 - 1})
 
         df = frame()
-        version = evlib.__version__ if hasattr(evlib, "__version__") else "?"
+        from importlib.metadata import version as installed
+
+        version = installed("evlib")
         add("conversion", f"evlib {version}", "numpy → polars DataFrame (not charged below)", frame)
         add("time-based filter", f"evlib {version}", "filtering.filter_noise(refractory 10 ms)",
             lambda: evf.filter_noise(df, method="refractory", refractory_period_us=10_000.0).collect())
@@ -126,14 +128,15 @@ def main():
         print(f"evlib not measured: {e}")
 
     print(f"{n:,} events, {W}×{H}, 1 s; best of {r} after a warm-up; {os.cpu_count()} CPUs; numpy {np.__version__}; lear {lear.__version__}\n")
-    print("| kind | library | call | best time | events/s | lear's fastest of the kind, × faster |")
+    # Each other call against our call of the same kind and cost class.
+    counterpart = {"time-based filter": "trail 10 ms", "time surface": "time_surface(deblurred=False)",
+                   "voxel grid (5 bins)": "voxel_grid", "event count image": "count_events"}
+    ours = {(kind, call): s for kind, who, call, s in rows if who == "lear"}
+    print("| kind | library | call | best time | events/s | lear × faster (against) |")
     print("|---|---|---|---|---|---|")
-    ours = {}
     for kind, who, call, s in rows:
-        if who == "lear":
-            ours[kind] = min(ours.get(kind, s), s)
-    for kind, who, call, s in rows:
-        ratio = "" if who == "lear" or kind not in ours else f"{s / ours[kind]:.1f}×"
+        mine = ours.get((kind, counterpart.get(kind)))
+        ratio = "" if who == "lear" or mine is None else f"{s / mine:.1f}× (`{counterpart[kind]}`)"
         print(f"| {kind} | {who} | `{call}` | {s * 1e3:.1f} ms | {n / s / 1e6:.1f} M | {ratio} |")
 
 

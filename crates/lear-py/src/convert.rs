@@ -44,10 +44,14 @@ impl EventsArg<'_> {
     }
 }
 
+/// Largest |t| accepted, µs: the filters' own bound, far enough inside i64 that the
+/// representations' time differences cannot overflow.
+const MAX_ABS_T_US: i64 = (1 << 59) - 1;
+
 /// Reads `events[name]` as a column of `T`; `range` names the allowed values in errors.
 fn column<'py, T>(events: &Bound<'py, PyAny>, name: &str, range: &str) -> PyResult<Column<'py, T>>
 where
-    T: numpy::Element + TryFrom<i64> + Copy,
+    T: numpy::Element + TryFrom<i64> + Copy + Send,
 {
     let py = events.py();
     let item = events
@@ -55,6 +59,7 @@ where
         .map_err(|_| value_err(format!("events have no column {name:?}: expected a dict (or structured array) with t (µs), x, y (px) and p (0/1)")))?;
     if let Ok(array) = item.cast::<PyArray1<T>>() {
         if let Ok(readonly) = array.try_readonly() {
+            // `as_slice` also checks the alignment.
             if readonly.as_slice().is_ok() {
                 return Ok(Column::Borrowed(readonly));
             }
@@ -66,36 +71,62 @@ where
     if ndim != 1 {
         return Err(value_err(format!("events[{name:?}] has {ndim} dimensions, expected 1")));
     }
-    let kind: String = array.getattr("dtype")?.getattr("kind")?.extract()?;
+    let dtype = array.getattr("dtype")?;
+    let kind: String = dtype.getattr("kind")?.extract()?;
     if !matches!(kind.as_str(), "i" | "u" | "b") {
         let hint = if name == "t" { " (timestamps are integer µs: (t_seconds * 1e6).astype(np.int64))" } else { "" };
-        let dtype = array.getattr("dtype")?.str()?.to_string();
-        return Err(value_err(format!("events[{name:?}] has dtype {dtype}, expected integers{hint}")));
+        return Err(value_err(format!("events[{name:?}] has dtype {}, expected integers{hint}", dtype.str()?)));
     }
-    let wide = numpy.call_method1("ascontiguousarray", (array, "int64"))?;
+    let itemsize: usize = dtype.getattr("itemsize")?.extract()?;
+    let size: usize = array.getattr("size")?.extract()?;
+    if kind == "u" && itemsize == 8 && size > 0 {
+        // numpy's cast to int64 would wrap values from 2⁶³ on.
+        let largest: u64 = array.call_method0("max")?.extract()?;
+        if largest > i64::MAX as u64 {
+            return Err(value_err(format!("events[{name:?}] holds {largest}, outside {range}")));
+        }
+    }
+    let wide = numpy.call_method1("require", (array, "int64", ("C", "A")))?;
     let wide: PyReadonlyArray1<i64> = wide.extract()?;
     let values = wide.as_slice().map_err(|e| value_err(format!("events[{name:?}]: {e}")))?;
-    let mut out = Vec::with_capacity(values.len());
-    for (i, &v) in values.iter().enumerate() {
-        out.push(T::try_from(v).map_err(|_| value_err(format!("events[{name:?}][{i}] = {v} is outside {range}")))?);
-    }
-    Ok(Column::Owned(out))
+    let narrowed = py.detach(|| -> Result<Vec<T>, (usize, i64)> {
+        values.iter().enumerate().map(|(i, &v)| T::try_from(v).map_err(|_| (i, v))).collect()
+    });
+    narrowed.map(Column::Owned).map_err(|(i, v)| value_err(format!("events[{name:?}][{i}] = {v} is outside {range}")))
 }
 
 /// An event stream from a dict of columns (what [`events_to_py`] returns) or a numpy
-/// structured array with fields t, x, y, p.
+/// structured array with fields t, x, y, p; polarities must be 0 or 1 and |t| at most 2⁵⁹ µs.
 pub(crate) fn events_arg<'py>(events: &Bound<'py, PyAny>) -> PyResult<EventsArg<'py>> {
     let arg = EventsArg {
         t: column(events, "t", "int64 µs")?,
         x: column(events, "x", "0..=65535 px")?,
         y: column(events, "y", "0..=65535 px")?,
-        p: column(events, "p", "0..=255")?,
+        p: column(events, "p", "0..=1")?,
     };
     let lens = [arg.t.as_slice().len(), arg.x.as_slice().len(), arg.y.as_slice().len(), arg.p.as_slice().len()];
     if lens.iter().any(|&l| l != lens[0]) {
         return Err(value_err(format!("event columns t, x, y, p have different lengths {lens:?}")));
     }
+    let (t, p) = (arg.t.as_slice(), arg.p.as_slice());
+    let bad = events.py().detach(|| (p.iter().position(|&v| v > 1), t.iter().position(|v| v.unsigned_abs() > MAX_ABS_T_US as u64)));
+    if let (Some(i), _) = bad {
+        return Err(value_err(format!("events[\"p\"][{i}] = {}: polarities are 0 (OFF) or 1 (ON)", p[i])));
+    }
+    if let (_, Some(i)) = bad {
+        return Err(value_err(format!("events[\"t\"][{i}] = {} µs is outside ±2⁵⁹ µs", t[i])));
+    }
     Ok(arg)
+}
+
+/// A sensor or image size from Python: both sides in 1..=65 535 px (the event columns' range)
+/// and at most 2²⁶ pixels (an 8192 × 8192 image), so that no allocation is sized by a typo.
+pub(crate) fn image_size(width: usize, height: usize) -> PyResult<(u32, u32)> {
+    const MAX_PIXELS: usize = 1 << 26;
+    if width == 0 || height == 0 || width > 65_535 || height > 65_535 || width * height > MAX_PIXELS {
+        return Err(value_err(format!("image size {width}×{height}: each side must be 1..=65535 px and the image at most {MAX_PIXELS} px")));
+    }
+    Ok((width as u32, height as u32))
 }
 
 /// Events as a dict of numpy columns: t int64 µs, x and y uint16 px, p uint8 (0 = OFF, 1 = ON).
@@ -108,10 +139,11 @@ pub(crate) fn events_to_py(py: Python<'_>, events: Events) -> PyResult<Bound<'_,
     Ok(dict)
 }
 
-/// A float array of shape `shape` (None = any length) as C-contiguous f64 values.
+/// A float array of shape `shape` (None = any length) as C-contiguous f64 values, checked
+/// finite.
 fn float_array(obj: &Bound<'_, PyAny>, name: &str, shape: &[Option<usize>]) -> PyResult<(Vec<usize>, Vec<f64>)> {
     let numpy = obj.py().import("numpy")?;
-    let array = numpy.call_method1("ascontiguousarray", (obj, "float64")).map_err(|e| value_err(format!("{name}: not a float array ({e})")))?;
+    let array = numpy.call_method1("require", (obj, "float64", ("C", "A"))).map_err(|e| value_err(format!("{name}: not a float array ({e})")))?;
     let array = array.cast_into::<numpy::PyArrayDyn<f64>>().map_err(|e| value_err(format!("{name}: {e}")))?;
     let dims = array.shape().to_vec();
     let fits = dims.len() == shape.len() && dims.iter().zip(shape).all(|(d, s)| s.is_none_or(|s| s == *d));
@@ -119,8 +151,10 @@ fn float_array(obj: &Bound<'_, PyAny>, name: &str, shape: &[Option<usize>]) -> P
         let want: Vec<String> = shape.iter().map(|s| s.map_or("N".into(), |s| s.to_string())).collect();
         return Err(value_err(format!("{name} has shape {dims:?}, expected ({})", want.join(", "))));
     }
-    let values = array.readonly().as_slice().map_err(|e| value_err(format!("{name}: {e}")))?.to_vec();
-    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+    let readonly = array.readonly();
+    let slice = readonly.as_slice().map_err(|e| value_err(format!("{name}: {e}")))?;
+    let (values, bad) = obj.py().detach(|| (slice.to_vec(), slice.iter().position(|v| !v.is_finite())));
+    if let Some(i) = bad {
         return Err(value_err(format!("{name}: value {i} (flat index) is {}, not finite", values[i])));
     }
     Ok((dims, values))
@@ -173,8 +207,8 @@ pub(crate) fn vector_to_py<'py>(py: Python<'py>, v: &Vector3<f64>) -> Bound<'py,
 }
 
 /// A camera in PoseLib's dict form: `{"model": "PINHOLE", "width": W, "height": H, "params":
-/// [fx, fy, cx, cy]}` or `"SIMPLE_PINHOLE"` with `[f, cx, cy]`; pixels, (cx, cy) from the
-/// top-left pixel's corner as in OpenCV.
+/// [fx, fy, cx, cy]}` or `"SIMPLE_PINHOLE"` with `[f, cx, cy]`; pixels, with (0, 0) the
+/// centre of the top-left pixel as in OpenCV.
 pub(crate) struct CameraArg {
     pub(crate) pinhole: PinholeCamera,
     pub(crate) pnp: lear_pnp::Camera,
@@ -195,8 +229,8 @@ pub(crate) fn camera_arg(obj: &Bound<'_, PyAny>, need_size: bool) -> PyResult<Ca
         }
     };
     let (width, height) = (size("width")?, size("height")?);
-    if need_size && (width == 0 || height == 0) {
-        return Err(value_err(format!("camera: image size {width}×{height}")));
+    if need_size {
+        image_size(width, height).map_err(|e| value_err(format!("camera: {e}")))?;
     }
     let (fx, fy, cx, cy, pnp) = match (model.as_str(), params.as_slice()) {
         ("SIMPLE_PINHOLE", &[f, cx, cy]) => (f, f, cx, cy, lear_pnp::Camera::SimplePinhole { f, cx, cy }),

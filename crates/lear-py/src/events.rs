@@ -16,23 +16,31 @@ use lear_events::{Events, FilterChain, Stc, Trail, half_resolution, voxel};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::convert::{events_arg, events_to_py, frame_to_py};
-use crate::error::{lear_err, value_err};
+use crate::convert::{events_arg, events_to_py, frame_to_py, image_size};
+use crate::error::{LearError, lear_err, value_err};
 
-/// `davis/<camera>/events` of MVSEC: rows of (x, y, t in s, p in ±1).
-fn read_mvsec(file: &lear_h5::H5File, dataset: &str, path: &std::path::Path) -> PyResult<Events> {
+/// Rows `start..stop` of `davis/<camera>/events` of MVSEC: (x, y, t in s, p in ±1).
+fn read_mvsec(file: &lear_h5::H5File, dataset: &str, path: &std::path::Path, start: usize, stop: Option<usize>) -> PyResult<Events> {
     let shape = file.shape(dataset).map_err(lear_err)?;
     if shape.len() != 2 || shape[1] != 4 {
-        return Err(value_err(format!("{}: `{dataset}` has shape {shape:?}, expected (N, 4) rows of x, y, t, p", path.display())));
+        return Err(LearError::new_err(format!("{}: `{dataset}` has shape {shape:?}, expected (N, 4) rows of x, y, t, p", path.display())));
     }
-    let rows: Vec<f64> = file.read_rows_2d(dataset, 0, shape[0]).map_err(lear_err)?;
+    let end = stop.unwrap_or(shape[0]).min(shape[0]);
+    let start = start.min(end);
+    let rows: Vec<f64> = file.read_rows_2d(dataset, start, end).map_err(lear_err)?;
     let mut events = Events::with_capacity(shape[0]);
     for (i, row) in rows.chunks_exact(4).enumerate() {
         let pixel = |v: f64| (v.fract() == 0.0 && (0.0..65536.0).contains(&v)).then_some(v as u16);
         let t_us = row[2] * 1e6;
         match (pixel(row[0]), pixel(row[1]), t_us.is_finite() && t_us.abs() < 9e18, row[3].is_finite()) {
             (Some(x), Some(y), true, true) => events.push(t_us.round() as i64, x, y, u8::from(row[3] > 0.0)),
-            _ => return Err(value_err(format!("{}: `{dataset}` row {i} = {row:?} is not an event (integer pixel, finite t and p)", path.display()))),
+            _ => {
+                return Err(LearError::new_err(format!(
+                    "{}: `{dataset}` row {} = {row:?} is not an event (integer pixel, finite t and p)",
+                    path.display(),
+                    start + i
+                )));
+            }
         }
     }
     Ok(events)
@@ -56,9 +64,7 @@ pub fn read_events<'py>(py: Python<'py>, path: PathBuf, camera: Option<String>, 
                 let side = camera.clone().unwrap_or_else(|| "left".into());
                 let mvsec = format!("/davis/{side}/events");
                 if file.exists(&mvsec) {
-                    let all = read_mvsec(&file, &mvsec, &path)?;
-                    let end = stop.unwrap_or(all.len()).min(all.len());
-                    return Ok(all.slice(start.min(end)..end).to_owned());
+                    return read_mvsec(&file, &mvsec, &path, start, stop);
                 }
                 drop(file);
                 let reader = lear_events::h5_layout::H5EventReader::open(&path, camera.as_deref()).map_err(lear_err)?;
@@ -79,13 +85,6 @@ fn run_chain<'py>(py: Python<'py>, events: &Bound<'py, PyAny>, chain: FilterChai
     events_to_py(py, kept)
 }
 
-/// The size check every filter and image makes.
-fn sensor(width: u32, height: u32) -> PyResult<()> {
-    if width == 0 || height == 0 {
-        return Err(value_err(format!("sensor size {width}×{height}")));
-    }
-    Ok(())
-}
 
 /// The Metavision SDK's Spatio-Temporal Contrast filter (data-formats.md §4.1): an event passes
 /// when its pixel saw an event of the same polarity within `threshold_us`; with `cut_trail`
@@ -94,8 +93,8 @@ fn sensor(width: u32, height: u32) -> PyResult<()> {
 /// events.
 #[pyfunction]
 #[pyo3(signature = (events, width, height, threshold_us=10_000, cut_trail=true))]
-pub fn stc<'py>(py: Python<'py>, events: &Bound<'py, PyAny>, width: u32, height: u32, threshold_us: i64, cut_trail: bool) -> PyResult<Bound<'py, PyDict>> {
-    sensor(width, height)?;
+pub fn stc<'py>(py: Python<'py>, events: &Bound<'py, PyAny>, width: usize, height: usize, threshold_us: i64, cut_trail: bool) -> PyResult<Bound<'py, PyDict>> {
+    let (width, height) = image_size(width, height)?;
     let filter = Stc::new(width, height, threshold_us, cut_trail).map_err(|e| value_err(e.to_string()))?;
     run_chain(py, events, FilterChain::new(width, height, Some(filter), None))
 }
@@ -104,8 +103,8 @@ pub fn stc<'py>(py: Python<'py>, events: &Bound<'py, PyAny>, width: u32, height:
 /// an event of the same polarity less than `threshold_us` before. Returns the kept events.
 #[pyfunction]
 #[pyo3(signature = (events, width, height, threshold_us=10_000))]
-pub fn trail<'py>(py: Python<'py>, events: &Bound<'py, PyAny>, width: u32, height: u32, threshold_us: i64) -> PyResult<Bound<'py, PyDict>> {
-    sensor(width, height)?;
+pub fn trail<'py>(py: Python<'py>, events: &Bound<'py, PyAny>, width: usize, height: usize, threshold_us: i64) -> PyResult<Bound<'py, PyDict>> {
+    let (width, height) = image_size(width, height)?;
     let filter = Trail::new(width, height, threshold_us).map_err(|e| value_err(e.to_string()))?;
     run_chain(py, events, FilterChain::new(width, height, None, Some(filter)))
 }
@@ -114,8 +113,8 @@ pub fn trail<'py>(py: Python<'py>, events: &Bound<'py, PyAny>, width: u32, heigh
 /// `threshold_us` (the official value is the window / 10 = 10 000 µs), in one pass.
 #[pyfunction]
 #[pyo3(signature = (events, width, height, threshold_us=10_000))]
-pub fn stc_trail<'py>(py: Python<'py>, events: &Bound<'py, PyAny>, width: u32, height: u32, threshold_us: i64) -> PyResult<Bound<'py, PyDict>> {
-    sensor(width, height)?;
+pub fn stc_trail<'py>(py: Python<'py>, events: &Bound<'py, PyAny>, width: usize, height: usize, threshold_us: i64) -> PyResult<Bound<'py, PyDict>> {
+    let (width, height) = image_size(width, height)?;
     let chain = FilterChain::lear(width, height, threshold_us).map_err(|e| value_err(e.to_string()))?;
     run_chain(py, events, chain)
 }
@@ -145,7 +144,7 @@ pub fn time_surface<'py>(
     deblurred: bool,
     t_start_us: Option<i64>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    sensor(width as u32, height as u32)?;
+    image_size(width, height)?;
     let arg = events_arg(events)?;
     let view = arg.as_ref();
     let frame = py.detach(|| {
@@ -161,7 +160,8 @@ pub fn time_surface<'py>(
 /// The voxel grid of lear-reference.md §6.5, float32 array (bins, height, width): each event
 /// adds ±1 (ON +, OFF −) split bilinearly between the two bins around
 /// `(bins − 1)(t − t_start)/(t_end − t_start)`. `t_start_us`, `t_end_us` default to the first
-/// and last event's time.
+/// and last event's time; with `t_end_us ≤ t_start_us` every event goes to bin 0. `bins`:
+/// 1..=1024.
 #[pyfunction]
 #[pyo3(signature = (events, width, height, bins=5, t_start_us=None, t_end_us=None))]
 pub fn voxel_grid<'py>(
@@ -173,7 +173,15 @@ pub fn voxel_grid<'py>(
     t_start_us: Option<i64>,
     t_end_us: Option<i64>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    sensor(width as u32, height as u32)?;
+    image_size(width, height)?;
+    if !(1..=1024).contains(&bins) || bins * width * height > 1 << 28 {
+        return Err(value_err(format!("{bins} bins of {width}×{height}: expected 1..=1024 bins and at most 2²⁸ cells")));
+    }
+    for (name, t) in [("t_start_us", t_start_us), ("t_end_us", t_end_us)] {
+        if t.is_some_and(|t| t.unsigned_abs() > (1u64 << 59)) {
+            return Err(value_err(format!("{name} is outside ±2⁵⁹ µs")));
+        }
+    }
     let arg = events_arg(events)?;
     let view = arg.as_ref();
     let t0 = t_start_us.or(view.t.first().copied()).unwrap_or(0);
@@ -185,7 +193,7 @@ pub fn voxel_grid<'py>(
 /// Events per pixel and polarity, float32 array (2, height, width), channel 0 = ON.
 #[pyfunction]
 pub fn count_events<'py>(py: Python<'py>, events: &Bound<'py, PyAny>, width: usize, height: usize) -> PyResult<Bound<'py, PyAny>> {
-    sensor(width as u32, height as u32)?;
+    image_size(width, height)?;
     let arg = events_arg(events)?;
     let view = arg.as_ref();
     let frame = py.detach(|| count_image(view, width, height));
@@ -202,12 +210,12 @@ pub fn count_events<'py>(py: Python<'py>, events: &Bound<'py, PyAny>, width: usi
 pub fn event_frame<'py>(
     py: Python<'py>,
     events: &Bound<'py, PyAny>,
-    width: u32,
-    height: u32,
+    width: usize,
+    height: usize,
     threshold_us: i64,
     half_resolution: bool,
 ) -> PyResult<Bound<'py, PyAny>> {
-    sensor(width, height)?;
+    let (width, height) = image_size(width, height)?;
     let arg = events_arg(events)?;
     let view = arg.as_ref();
     let options = EventFrameOptions { filter_us: threshold_us, half_resolution, ..EventFrameOptions::default() };

@@ -71,6 +71,10 @@ pub struct Localizer {
     // Boxed: the network's buffers are 64-byte aligned, more than a Python object guarantees.
     model: Box<Mutex<Model>>,
     device: Box<Device>,
+    // Read without the lock, so that a refinement in another thread never blocks them.
+    arch: String,
+    card: lear_localize::ModelCard,
+    weights: String,
 }
 
 #[pymethods]
@@ -81,22 +85,21 @@ impl Localizer {
         let device = device(backend)?;
         let source = model_source(model);
         let loaded = py.detach(|| Model::load(&source, &device)).map_err(lear_err)?;
-        Ok(Localizer { model: Box::new(Mutex::new(loaded)), device: Box::new(device) })
+        let (arch, card, weights) = (loaded.arch.name().to_string(), loaded.card.clone(), loaded.weights.display().to_string());
+        Ok(Localizer { model: Box::new(Mutex::new(loaded)), device: Box::new(device), arch, card, weights })
     }
 
     /// The architecture ("lear", "evloc", ...).
     #[getter]
     fn arch(&self) -> String {
-        self.model.lock().unwrap_or_else(|p| p.into_inner()).arch.name().to_string()
+        self.arch.clone()
     }
 
     /// The model card: network input size, depth normalisation, iterations, event-frame
     /// settings and provenance, as a dict.
     #[getter]
     fn card<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let model = self.model.lock().unwrap_or_else(|p| p.into_inner());
-        let text = toml::to_string(&model.card).map_err(|e| value_err(e.to_string()))?;
-        drop(model);
+        let text = toml::to_string(&self.card).map_err(|e| value_err(e.to_string()))?;
         let json = serde_json::to_string(&toml::from_str::<serde_json::Value>(&text).map_err(|e| value_err(e.to_string()))?)
             .map_err(|e| value_err(e.to_string()))?;
         py.import("json")?.call_method1("loads", (json,))
@@ -136,21 +139,22 @@ impl Localizer {
         let options = refine_options(iters, flow2pose, passes, size)?;
         let model: &Mutex<Model> = &self.model;
         let device: &Device = &self.device;
-        let refined = py.detach(|| -> Result<_, String> {
-            let model = model.lock().unwrap_or_else(|p| p.into_inner());
-            let opts = model.card.events;
-            let (width, height) = (sensor.width as u32, sensor.height as u32);
-            let (event_frame, _) = event_frame_of(view, width, height, &opts, None).map_err(|p| format!("events: {p}"))?;
-            let frame_camera = if opts.half_resolution {
-                let (w, h) = lear_events::half_size(width, height);
-                lear_geom::PinholeCamera::new(sensor.fx * 0.5, sensor.fy * 0.5, sensor.cx * 0.5, sensor.cy * 0.5, w as usize, h as usize)
-            } else {
-                sensor
-            };
-            let input = FrameInput { camera: frame_camera, event_frame, map_world: &map, init_cam_from_world: init, t_us };
-            refine_frame(&model, &options, &input, device).map_err(|e| crate::error::message(&e))
-        });
-        let refined = refined.map_err(crate::error::LearError::new_err)?;
+        let opts = self.card.events;
+        let (width, height) = crate::convert::image_size(sensor.width, sensor.height)?;
+        let (event_frame, _) = py.detach(|| event_frame_of(view, width, height, &opts, None)).map_err(|p| value_err(format!("events: {p}")))?;
+        let frame_camera = if opts.half_resolution {
+            let (w, h) = lear_events::half_size(width, height);
+            lear_geom::PinholeCamera::new(sensor.fx * 0.5, sensor.fy * 0.5, sensor.cx * 0.5, sensor.cy * 0.5, w as usize, h as usize)
+        } else {
+            sensor
+        };
+        let input = FrameInput { camera: frame_camera, event_frame, map_world: &map, init_cam_from_world: init, t_us };
+        let refined = py
+            .detach(|| {
+                let model = model.lock().unwrap_or_else(|p| p.into_inner());
+                refine_frame(&model, &options, &input, device)
+            })
+            .map_err(lear_err)?;
         let r = &refined.result;
         let out = PyDict::new(py);
         out.set_item("cam_from_world", r.refined_from_cam0.as_ref().map(|p| pose_to_py(py, p)).transpose()?)?;
@@ -167,8 +171,7 @@ impl Localizer {
     }
 
     fn __repr__(&self) -> String {
-        let model = self.model.lock().unwrap_or_else(|p| p.into_inner());
-        format!("Localizer(arch={:?}, weights={:?})", model.arch.name(), model.weights.display().to_string())
+        format!("Localizer(arch={:?}, weights={:?})", self.arch, self.weights)
     }
 }
 
@@ -190,10 +193,13 @@ fn single_init(pose: &[f64]) -> PyResult<(usize, Perturbation)> {
 /// perturbations of GT pose `id`), `init_pose` (one frame: `(frame, tx, ty, tz, rx, ry, rz)`),
 /// or `track=True` (closed-loop tracking from a perturbed first frame drawn with `seed` within
 /// `max_r_deg` / `max_t` m, or from `init_pose`). Ctrl-C stops it between frames
-/// (KeyboardInterrupt; nothing is written). `size`: the network input (width, height), as
-/// `--size`. Returns `summary.json` as a dict.
+/// (KeyboardInterrupt; nothing is written). The other arguments are the command's flags of
+/// the same names: `size` (width, height) is `--size`, `epe` builds the GT flow for the EPE,
+/// `gt_flow` refines with it (no network), `probe_*` and `max_contraction` set tracking's
+/// convergence probe, `figure_frames` the GT ids whose per-iteration figures are drawn.
+/// Returns `summary.json` as a dict.
 #[pyfunction]
-#[pyo3(signature = (sequence, out, model="default", init_poses=None, init_pose=None, track=false, seed=0, max_r_deg=5.0, max_t=0.5, iters=None, flow2pose="official", passes=1, camera="left", name=None, backend="flex", size=None))]
+#[pyo3(signature = (sequence, out, model="default", init_poses=None, init_pose=None, track=false, seed=0, max_r_deg=5.0, max_t=0.5, iters=None, flow2pose="official", passes=1, camera="left", name=None, backend="flex", size=None, epe=false, gt_flow=false, probe_every=LockOptions::default().probe_every, probe_deg=LockOptions::default().probe_deg, probe_m=LockOptions::default().probe_m, max_contraction=LockOptions::default().max_contraction, figure_frames=Vec::new()))]
 #[allow(clippy::too_many_arguments)] // the flags of `lear localize`
 pub fn localize<'py>(
     py: Python<'py>,
@@ -213,14 +219,37 @@ pub fn localize<'py>(
     name: Option<String>,
     backend: &str,
     size: Option<(usize, usize)>,
+    epe: bool,
+    gt_flow: bool,
+    probe_every: usize,
+    probe_deg: f64,
+    probe_m: f64,
+    max_contraction: f64,
+    figure_frames: Vec<usize>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let device = device(backend)?;
-    let refine = refine_options(iters, flow2pose, passes, size)?;
+    let mut refine = refine_options(iters, flow2pose, passes, size)?;
+    refine.gt_flow = epe;
+    if gt_flow {
+        refine.flow_source = lear_train::eval::FlowSource::GroundTruth;
+    }
+    if track && init_poses.is_some() {
+        return Err(value_err("track=True and init_poses exclude each other (a track starts from init_pose or a seeded draw)"));
+    }
+    if init_poses.is_some() && init_pose.is_some() {
+        return Err(value_err("init_poses and init_pose exclude each other"));
+    }
+    for (name, v) in [("probe_deg", probe_deg), ("probe_m", probe_m), ("max_contraction", max_contraction), ("max_r_deg", max_r_deg), ("max_t", max_t)] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(value_err(format!("{name} = {v}: expected a positive number")));
+        }
+    }
     let camera: Camera = camera.parse().map_err(|e: String| value_err(e))?;
     let single = init_pose.as_deref().map(single_init).transpose()?;
     let (init, source) = if track {
         let range = PerturbationRange { max_r_deg, max_t };
-        (InitPoses::Track { start: single, range, seed, lock: LockOptions::default() }, PathBuf::from("track"))
+        let lock = LockOptions { probe_every, probe_deg, probe_m, max_contraction, ..LockOptions::default() };
+        (InitPoses::Track { start: single, range, seed, lock }, PathBuf::from("track"))
     } else if let Some(path) = &init_poses {
         let rows = read_init_pose_csv_by_id(path).map_err(lear_err)?;
         if rows.is_empty() {
@@ -233,7 +262,7 @@ pub fn localize<'py>(
         return Err(value_err("no initial poses: give init_poses (CSV), init_pose (frame, tx, ty, tz, rx, ry, rz) or track=True"));
     };
     let tracking = track;
-    let request = LocalizeRequest { sequence, name, camera, init, refine, keep_iterations_of: Vec::new() };
+    let request = LocalizeRequest { sequence, name, camera, init, refine, keep_iterations_of: figure_frames };
     let source_model = model_source(model);
     let interrupt: Mutex<Option<PyErr>> = Mutex::new(None);
     let summary = py.detach(|| -> Result<String, LocalizeError> {

@@ -12,7 +12,7 @@ use crate::convert::{camera_arg, pixels_arg, points3_f64_arg, pose_to_py, vector
 use crate::error::value_err;
 
 /// A camera pose, world to camera (PoseLib's `CameraPose`): `x_cam = R · x_world + t`.
-#[pyclass(module = "lear", frozen, from_py_object)]
+#[pyclass(module = "lear", from_py_object)]
 #[derive(Clone)]
 pub struct CameraPose {
     pub(crate) cam_from_world: Isometry3<f64>,
@@ -44,6 +44,24 @@ impl CameraPose {
     fn q<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         let q = self.cam_from_world.rotation.quaternion();
         PyArray1::from_vec(py, vec![q.w, q.i, q.j, q.k])
+    }
+
+    /// Sets the rotation from a unit quaternion (w, x, y, z), as PoseLib's `pose.q = ...`.
+    #[setter(q)]
+    fn set_q(&mut self, q: [f64; 4]) -> PyResult<()> {
+        let t = self.cam_from_world.translation.vector;
+        *self = CameraPose::new(Some(q), Some([t.x, t.y, t.z]))?;
+        Ok(())
+    }
+
+    /// Sets the translation, metres.
+    #[setter(t)]
+    fn set_t(&mut self, t: [f64; 3]) -> PyResult<()> {
+        if !t.iter().all(|v| v.is_finite()) {
+            return Err(value_err(format!("t = {t:?} is not finite")));
+        }
+        self.cam_from_world.translation.vector = nalgebra::Vector3::from(t);
+        Ok(())
     }
 
     /// The translation, metres.
@@ -112,6 +130,8 @@ fn ransac_options(dict: Option<&Bound<'_, PyDict>>) -> PyResult<RansacOptions> {
             "dyn_num_trials_mult" => options.dyn_num_trials_mult = float(&key, &value)?,
             "seed" => options.seed = value.extract().map_err(|_| value_err("option \"seed\" must be a non-negative integer"))?,
             "lo_iterations" => options.lo_iterations = count(&key, &value)?,
+            // Options of other estimators and of PROSAC, which is off.
+            "max_epipolar_error" | "max_prosac_iterations" => {}
             "progressive_sampling" | "real_focal_check" => {
                 if value.extract::<bool>().unwrap_or(true) {
                     return Err(value_err(format!("ransac_opt {key:?} = True is not supported (PoseLib's default, False, is)")));
@@ -166,7 +186,10 @@ fn bundle_options(dict: Option<&Bound<'_, PyDict>>, max_reproj_error_px: f64) ->
 /// `SIMPLE_PINHOLE` [f, cx, cy]; width and height not needed), `ransac_opt` and `bundle_opt`
 /// PoseLib's option dicts. LO-MSAC RANSAC (P3P) then robust Levenberg–Marquardt on the
 /// inliers; deterministic for a seed. Returns `(CameraPose, info)` with PoseLib's info keys
-/// (`inliers`, `num_inliers`, `inlier_ratio`, `iterations`, `refinements`, `model_score`).
+/// (`inliers`, `num_inliers`, `inlier_ratio`, `iterations`, `refinements`, `model_score`) and
+/// `bundle_iterations` (the final refinement's LM iterations). PoseLib's keys of other
+/// estimators (`max_epipolar_error`) and of PROSAC (`max_prosac_iterations`) are accepted and
+/// have no effect; unknown keys are refused (PoseLib ignores them silently).
 /// LEAR's own call is `ransac_opt={"max_reproj_error": 12}`, `bundle_opt={"loss_type":
 /// "HUBER", "loss_scale": 1.0, "gradient_tol": 1e-8}` (lear-reference.md §8.3).
 #[pyfunction]
@@ -182,6 +205,9 @@ pub fn estimate_absolute_pose<'py>(
 ) -> PyResult<Bound<'py, PyTuple>> {
     let pixels = pixels_arg(points2D, "points2D")?;
     let points = points3_f64_arg(points3D, "points3D")?;
+    if pixels.len() != points.len() {
+        return Err(value_err(format!("{} 2D points but {} 3D points", pixels.len(), points.len())));
+    }
     let camera = camera_arg(camera, false)?.pnp;
     let ransac = ransac_options(ransac_opt)?;
     let refine = bundle_options(bundle_opt, ransac.max_reproj_error_px)?;

@@ -19,7 +19,8 @@ use crate::error::{lear_err, value_err};
 /// events. Writes `<name>_data.h5`, `<name>_pose_gt.h5`, `<name>_global.pcd` (M3ED layout),
 /// the scene, the resolved settings and a preview PNG, each atomically; `name` defaults to
 /// `sim_<scene>_<seed>`. Runs without the GIL; Ctrl-C stops it (KeyboardInterrupt) and leaves
-/// no file under a final name. Returns a dict of the paths and counts.
+/// none of the sequence's files (events, poses, map, preview) under a final name. Returns a
+/// dict of the paths and counts.
 #[pyfunction]
 #[pyo3(signature = (out, preset="indoor", seconds=None, seed=None, width=None, height=None, noise=false, scene=None, name=None, config=None))]
 #[allow(clippy::too_many_arguments)] // the flags of `lear simulate`

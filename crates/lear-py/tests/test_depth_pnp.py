@@ -79,6 +79,34 @@ def test_gt_flow_of_a_sideways_shift():
     assert np.all(flow[valid][:, 1] == 0)
 
 
+def test_gt_flow_is_the_owners_pixel_difference():
+    # §4.5 with every point in view in both views (so the common points are all points):
+    # the z-buffer and occlusion filter of each view decide the owners, and an owner of a
+    # pixel in both views writes floor(gt pixel) - floor(initial pixel) at its initial pixel.
+    fx, fy, cx, cy = CAMERA["params"]
+    rng = np.random.default_rng(5)
+    u, v, z = rng.uniform(8, 56, 1500), rng.uniform(8, 40, 1500), rng.uniform(3, 9, 1500)
+    points = np.stack([(u - cx) * z / fx, (v - cy) * z / fy, z], 1).astype(np.float32)
+    init_from_gt = pose(0.01, -0.015, 0.005, (0.05, -0.03, 0.02))
+    init_points = (init_from_gt[:3, :3] @ points.astype(np.float64).T).T + init_from_gt[:3, 3]
+
+    def pixels(p):
+        return np.floor(fx * p[:, 0] / p[:, 2] + cx).astype(int), np.floor(fy * p[:, 1] / p[:, 2] + cy).astype(int)
+
+    _, owner_gt = lear.depth_image(points, CAMERA)
+    _, owner_init = lear.depth_image(points, CAMERA, cam_from_world=init_from_gt)
+    col_gt, row_gt = pixels(points.astype(np.float64))
+    col_in, row_in = pixels(init_points)
+    assert np.all((col_in >= 0) & (col_in < 64) & (row_in >= 0) & (row_in < 48))
+    want = np.zeros((48, 64, 2), np.float32)
+    for i in range(len(points)):
+        if owner_gt[row_gt[i], col_gt[i]] == i and owner_init[row_in[i], col_in[i]] == i:
+            want[row_in[i], col_in[i]] = (col_gt[i] - col_in[i], row_gt[i] - row_in[i])
+    out = lear.gt_flow(points, CAMERA, init_from_gt)
+    assert out["common_points"] == len(points) and out["owners"] > 100
+    np.testing.assert_array_equal(out["flow"], want)
+
+
 def test_depth_image_equals_the_lear_binary(tmp_path, lear_bin):
     points = wall_points(3)
     src = tmp_path / "points.npy"
@@ -132,8 +160,14 @@ def test_pnp_errors():
         lear.estimate_absolute_pose(pixels, world, camera, {"max_reprojection_error": 12})
     with pytest.raises(ValueError, match="shape"):
         lear.estimate_absolute_pose(pixels[:, :1], world, camera)
-    with pytest.raises(lear.LearError, match="2D points"):
+    with pytest.raises(ValueError, match="2D points"):
         lear.estimate_absolute_pose(pixels[:10], world, camera)
+    with pytest.raises(lear.LearError, match="at least|fewer|too few|4"):
+        lear.estimate_absolute_pose(pixels[:3], world[:3], camera)
+    # PoseLib's keys of other estimators are accepted and change nothing.
+    a, _ = lear.estimate_absolute_pose(pixels, world, camera, {"max_epipolar_error": 1.0})
+    b, _ = lear.estimate_absolute_pose(pixels, world, camera)
+    np.testing.assert_array_equal(a.matrix(), b.matrix())
     with pytest.raises(ValueError, match="camera model"):
         lear.estimate_absolute_pose(pixels, world, {"model": "OPENCV", "params": [1, 2, 3, 4]})
     with pytest.raises(ValueError, match="not finite"):
@@ -146,3 +180,7 @@ def test_camera_pose_constructor():
     np.testing.assert_array_equal(p.center(), [-1, -2, -3])
     with pytest.raises(ValueError, match="unit quaternion"):
         lear.CameraPose([2, 0, 0, 0])
+    p.t = [4, 5, 6]
+    p.q = [0, 1, 0, 0]
+    np.testing.assert_array_equal(p.t, [4, 5, 6])
+    np.testing.assert_allclose(p.R, np.diag([1.0, -1.0, -1.0]), atol=1e-15)

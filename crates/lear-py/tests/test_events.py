@@ -115,6 +115,21 @@ def test_bad_events_raise_value_errors(events_small):
         lear.stc(unsorted, 64, 48)
 
 
+def test_sizes_polarities_and_times_are_checked(events_small):
+    with pytest.raises(ValueError, match="image size"):
+        lear.stc(events_small, 100_000, 100_000)
+    with pytest.raises(ValueError, match="image size"):
+        lear.time_surface(events_small, 2**32 + 1, 48)
+    with pytest.raises(ValueError, match="bins"):
+        lear.voxel_grid(events_small, 64, 48, bins=0)
+    with pytest.raises(ValueError, match="polarities are 0"):
+        lear.stc({**events_small, "p": events_small["p"] * 3}, 64, 48)
+    with pytest.raises(ValueError, match="outside"):
+        lear.stc({**events_small, "t": events_small["t"].astype(np.uint64) + np.uint64(2**63)}, 64, 48)
+    with pytest.raises(ValueError, match="2⁵⁹"):
+        lear.voxel_grid({**events_small, "t": events_small["t"] + 2**60}, 64, 48)
+
+
 def test_half_res(events_small):
     half = lear.half_res(events_small)
     np.testing.assert_array_equal(half["x"], events_small["x"] // 2)
@@ -155,7 +170,7 @@ def test_plain_time_surface(events_small):
     # The last event per pixel and polarity wins (time order).
     want[channel, events_small["y"], events_small["x"]] = (events_small["t"]).astype(np.float32)
     want = np.where(want.astype(np.float64) - 1000 > 0, (want.astype(np.float64) - 1000).astype(np.float32), 0)
-    np.testing.assert_allclose(got, want, atol=1.0)
+    np.testing.assert_array_equal(got, want)  # µs below 2²⁴ are exact in float32
 
 
 def deblurred_reference(ev, width, height):
@@ -225,9 +240,12 @@ def test_read_m3ed_dsec_and_mvsec_hdf5(tmp_path, events_small):
     with h5py.File(mvsec, "w") as f:
         f.create_dataset("davis/left/events", data=rows)
     got = lear.read_events(mvsec)
-    np.testing.assert_array_equal(got["x"], events_small["x"])
-    np.testing.assert_array_equal(got["p"], events_small["p"])
-    np.testing.assert_allclose(got["t"] - got["t"][0], events_small["t"] - events_small["t"][0], atol=1)
+    for k in "xyp":
+        np.testing.assert_array_equal(got[k], events_small[k], err_msg=k)
+    # ROS seconds to absolute µs (float64 rounding of 1.5e9 s: within 1 µs).
+    np.testing.assert_allclose(got["t"], 1_500_000_000_000_000 + events_small["t"], atol=1, rtol=0)
+    part = lear.read_events(mvsec, start=5, stop=9)
+    np.testing.assert_array_equal(part["x"], events_small["x"][5:9])
 
 
 def test_read_errors_name_the_file(tmp_path):

@@ -82,8 +82,12 @@ def test_localize_arguments_are_checked(sequence, tmp_path):
         lear.localize(seq, tmp_path)
     with pytest.raises(ValueError, match="init_pose has 3 values"):
         lear.localize(seq, tmp_path, init_pose=(1, 2, 3))
-    with pytest.raises(lear.LearError):
+    with pytest.raises(lear.LearError, match="missing"):
         lear.localize(tmp_path / "missing", tmp_path, track=True)
+    with pytest.raises(ValueError, match="exclude each other"):
+        lear.localize(seq, tmp_path, track=True, init_poses=tmp_path / "x.csv")
+    with pytest.raises(ValueError, match="probe_deg"):
+        lear.localize(seq, tmp_path, track=True, probe_deg=0.0)
 
 
 @pytest.fixture(scope="session")
@@ -106,13 +110,17 @@ def test_localizer_refines_a_frame_in_memory(localizer):
     init = np.eye(4)
     a = localizer.refine(events, wall, camera, init, size=SIZE, iters=2)
     b = localizer.refine(events, wall, camera, init, size=SIZE, iters=2)
-    assert a["cam_from_world"] is None or a["cam_from_world"].shape == (4, 4)
-    if a["cam_from_world"] is not None:
-        r = a["cam_from_world"][:3, :3]
-        np.testing.assert_allclose(r @ r.T, np.eye(3), atol=1e-9)
-        np.testing.assert_array_equal(a["cam_from_world"], b["cam_from_world"])
-        assert a["correction_cm"] >= 0
+    assert a["failure"] is None and a["cam_from_world"].shape == (4, 4)
+    r = a["cam_from_world"][:3, :3]
+    np.testing.assert_allclose(r @ r.T, np.eye(3), atol=1e-9)
+    np.testing.assert_array_equal(a["cam_from_world"], b["cam_from_world"])
+    assert a["correction_cm"] > 0 and a["matches"] > 100
     assert a["matches"] == b["matches"] and a["inliers"] == b["inliers"]
+    # The correction is the pose's change: refining from a moved start moves the result.
+    moved = np.eye(4)
+    moved[0, 3] = 0.3
+    c = localizer.refine(events, wall, camera, moved, size=SIZE, iters=2)
+    assert not np.array_equal(c["cam_from_world"], a["cam_from_world"])
 
 
 def test_localizer_reports_failures(localizer):
@@ -121,7 +129,7 @@ def test_localizer_reports_failures(localizer):
     out = localizer.refine(events, empty, camera, np.eye(4), size=SIZE, iters=2)
     assert out["cam_from_world"] is None and out["failure"]
     none = {k: v[:0] for k, v in events.items()}
-    with pytest.raises(lear.LearError, match="STC and Trail"):
+    with pytest.raises(ValueError, match="STC and Trail"):
         localizer.refine(none, empty, camera, np.eye(4), size=SIZE)
     with pytest.raises(ValueError, match="not a rotation"):
         localizer.refine(events, empty, camera, np.diag([1.0, 1.0, 2.0, 1.0]), size=SIZE)
