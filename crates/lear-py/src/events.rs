@@ -19,6 +19,9 @@ use pyo3::types::PyDict;
 use crate::convert::{events_arg, events_to_py, frame_to_py, image_size};
 use crate::error::{LearError, lear_err, value_err};
 
+/// Events per read of an HDF5 file, between which Ctrl-C is honoured.
+const READ_CHUNK: usize = 10_000_000;
+
 /// Rows `start..stop` of `davis/<camera>/events` of MVSEC: (x, y, t in s, p in ±1).
 fn read_mvsec(file: &lear_h5::H5File, dataset: &str, path: &std::path::Path, start: usize, stop: Option<usize>) -> PyResult<Events> {
     let shape = file.shape(dataset).map_err(lear_err)?;
@@ -49,8 +52,8 @@ fn read_mvsec(file: &lear_h5::H5File, dataset: &str, path: &std::path::Path, sta
 /// Reads an event stream: an M3ED `<seq>_data.h5` (`camera` = "left" or "right"), a DSEC
 /// `events.h5` (absolute µs: `t + t_offset`), an MVSEC `*_data.hdf5` (`davis/<camera>/events`,
 /// t in µs of ROS time, p ±1 → 1/0), a `t,x,y,p` CSV or an (N, 4) npy file. `start`, `stop`:
-/// the row range for HDF5 files (default all). Returns a dict of columns t (int64 µs), x, y
-/// (uint16 px), p (uint8).
+/// the row range for HDF5 files (default all), read in chunks of 10 M events between which
+/// Ctrl-C stops the read. Returns a dict of columns t (int64 µs), x, y (uint16 px), p (uint8).
 #[pyfunction]
 #[pyo3(signature = (path, camera=None, start=0, stop=None))]
 pub fn read_events<'py>(py: Python<'py>, path: PathBuf, camera: Option<String>, start: usize, stop: Option<usize>) -> PyResult<Bound<'py, PyDict>> {
@@ -69,7 +72,21 @@ pub fn read_events<'py>(py: Python<'py>, path: PathBuf, camera: Option<String>, 
                 drop(file);
                 let reader = lear_events::h5_layout::H5EventReader::open(&path, camera.as_deref()).map_err(lear_err)?;
                 let end = stop.unwrap_or(reader.len()).min(reader.len());
-                reader.read(start.min(end)..end).map_err(lear_err)
+                let start = start.min(end);
+                // In chunks, so that Ctrl-C stops the read of a multi-gigabyte file.
+                let mut events = Events::with_capacity(end - start);
+                for from in (start..end).step_by(READ_CHUNK) {
+                    Python::attach(|py| py.check_signals())?;
+                    let chunk = reader.read(from..(from + READ_CHUNK).min(end)).map_err(lear_err)?;
+                    // `read` checks the time order inside a chunk; this, across chunks.
+                    if let (Some(&last), Some(&first)) = (events.t.last(), chunk.t.first()) {
+                        if first < last {
+                            return Err(LearError::new_err(format!("{}: event {from}: field `t` goes backwards ({last} µs then {first} µs)", path.display())));
+                        }
+                    }
+                    events.extend_from(chunk.as_ref());
+                }
+                Ok(events)
             }
         }
     })?;

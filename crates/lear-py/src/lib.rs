@@ -12,7 +12,8 @@
 //!   sequence (`lear localize`).
 //! - [`convert`]: numpy arrays in and out; [`error`]: Rust errors as `lear.LearError`.
 //!
-//! Long calls release the GIL; `simulate` and `localize` stop at Ctrl-C. The type stubs are
+//! Calls release the GIL while they work; the long ones (`simulate`, `localize`, `read_events`
+//! of a large file) stop at Ctrl-C. The type stubs are
 //! `lear.pyi` beside this crate's `Cargo.toml`; the tests are `tests/*.py` (pytest).
 
 pub mod convert;
