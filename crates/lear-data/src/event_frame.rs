@@ -45,6 +45,14 @@ impl EventFrameOptions {
             (width, height)
         }
     }
+
+    /// The camera of the event frames made from `sensor`'s events: its intrinsics halved at
+    /// half resolution (the loaders' `calib / 2`, §7.2), at [`EventFrameOptions::frame_size`].
+    pub fn frame_camera(&self, sensor: &lear_geom::PinholeCamera) -> lear_geom::PinholeCamera {
+        let (w, h) = self.frame_size(sensor.width, sensor.height);
+        let s = if self.half_resolution { 0.5 } else { 1.0 };
+        lear_geom::PinholeCamera::new(sensor.fx * s, sensor.fy * s, sensor.cx * s, sensor.cy * s, w, h)
+    }
 }
 
 /// What went into one event frame.

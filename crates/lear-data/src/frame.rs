@@ -97,9 +97,7 @@ impl M3edFrames {
     pub fn camera(&self) -> PinholeCamera {
         let [fx, fy, cx, cy] = self.sequence.calib.intrinsics;
         let (w, h) = self.sequence.calib.resolution;
-        let (fw, fh) = self.events.frame_size(w, h);
-        let s = if self.events.half_resolution { 0.5 } else { 1.0 };
-        PinholeCamera::new(fx * s, fy * s, cx * s, cy * s, fw, fh)
+        self.events.frame_camera(&PinholeCamera::new(fx, fy, cx, cy, w, h))
     }
 
     /// The local map of GT pose `n` in the camera frame (§7.1).

@@ -4,6 +4,7 @@
 //! array of the column's dtype); any other integer array is converted once, with every value
 //! checked against the column's range. Outputs hand their Rust buffers to numpy without a copy.
 
+use lear_events::pixel_state::MAX_ABS_T_US;
 use lear_events::{Events, EventsRef};
 use lear_geom::PinholeCamera;
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
@@ -43,10 +44,6 @@ impl EventsArg<'_> {
         EventsRef { t: self.t.as_slice(), x: self.x.as_slice(), y: self.y.as_slice(), p: self.p.as_slice() }
     }
 }
-
-/// Largest |t| accepted, µs: the filters' own bound, far enough inside i64 that the
-/// representations' time differences cannot overflow.
-const MAX_ABS_T_US: i64 = (1 << 59) - 1;
 
 /// Reads `events[name]` as a column of `T`; `range` names the allowed values in errors.
 fn column<'py, T>(events: &Bound<'py, PyAny>, name: &str, range: &str) -> PyResult<Column<'py, T>>
@@ -96,7 +93,9 @@ where
 }
 
 /// An event stream from a dict of columns (what [`events_to_py`] returns) or a numpy
-/// structured array with fields t, x, y, p; polarities must be 0 or 1 and |t| at most 2⁵⁹ µs.
+/// structured array with fields t, x, y, p; polarities must be 0 or 1 and |t| within the
+/// filters' bound (`MAX_ABS_T_US`, 2⁵⁹ µs), so the representations' time differences cannot
+/// overflow.
 pub(crate) fn events_arg<'py>(events: &Bound<'py, PyAny>) -> PyResult<EventsArg<'py>> {
     let arg = EventsArg {
         t: column(events, "t", "int64 µs")?,

@@ -37,3 +37,27 @@ pub(crate) fn lear_err(error: impl std::error::Error) -> PyErr {
 pub(crate) fn value_err(what: impl Into<String>) -> PyErr {
     PyValueError::new_err(what.into())
 }
+
+/// Ctrl-C during work that runs without the GIL: [`Interrupt::poll`] takes the GIL briefly to
+/// run Python's signal handlers (they run nowhere else) and keeps the `KeyboardInterrupt` they
+/// raise, for the caller to return once the work has stopped.
+#[derive(Default)]
+pub(crate) struct Interrupt(std::sync::Mutex<Option<PyErr>>);
+
+impl Interrupt {
+    /// Whether the work may go on; `Break` once a signal handler raised.
+    pub(crate) fn poll(&self) -> std::ops::ControlFlow<()> {
+        match pyo3::Python::attach(|py| py.check_signals()) {
+            Ok(()) => std::ops::ControlFlow::Continue(()),
+            Err(e) => {
+                *self.0.lock().unwrap_or_else(|p| p.into_inner()) = Some(e);
+                std::ops::ControlFlow::Break(())
+            }
+        }
+    }
+
+    /// The exception a signal handler raised, if any.
+    pub(crate) fn take(self) -> Option<PyErr> {
+        self.0.into_inner().unwrap_or_else(|p| p.into_inner())
+    }
+}

@@ -195,7 +195,7 @@ pub fn voxel_grid<'py>(
         return Err(value_err(format!("{bins} bins of {width}×{height}: expected 1..=1024 bins and at most 2²⁸ cells")));
     }
     for (name, t) in [("t_start_us", t_start_us), ("t_end_us", t_end_us)] {
-        if t.is_some_and(|t| t.unsigned_abs() > (1u64 << 59)) {
+        if t.is_some_and(|t| t.unsigned_abs() > lear_events::pixel_state::MAX_ABS_T_US as u64) {
             return Err(value_err(format!("{name} is outside ±2⁵⁹ µs")));
         }
     }

@@ -2,7 +2,6 @@
 //! `lear.localize(...)`, the `lear localize` job over a sequence folder with the same files
 //! (lear-localize; lear-reference.md §4–§9).
 
-use std::ops::ControlFlow;
 use std::path::PathBuf;
 use std::sync::Mutex;
 
@@ -16,7 +15,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyDictMethods};
 
 use crate::convert::{camera_arg, events_arg, points_arg, pose_arg, pose_to_py};
-use crate::error::{lear_err, value_err};
+use crate::error::{Interrupt, lear_err, value_err};
 
 /// The device of a backend name.
 fn device(backend: &str) -> PyResult<Device> {
@@ -142,13 +141,7 @@ impl Localizer {
         let opts = self.card.events;
         let (width, height) = crate::convert::image_size(sensor.width, sensor.height)?;
         let (event_frame, _) = py.detach(|| event_frame_of(view, width, height, &opts, None)).map_err(|p| value_err(format!("events: {p}")))?;
-        let frame_camera = if opts.half_resolution {
-            let (w, h) = lear_events::half_size(width, height);
-            lear_geom::PinholeCamera::new(sensor.fx * 0.5, sensor.fy * 0.5, sensor.cx * 0.5, sensor.cy * 0.5, w as usize, h as usize)
-        } else {
-            sensor
-        };
-        let input = FrameInput { camera: frame_camera, event_frame, map_world: &map, init_cam_from_world: init, t_us };
+        let input = FrameInput { camera: opts.frame_camera(&sensor), event_frame, map_world: &map, init_cam_from_world: init, t_us };
         let refined = py
             .detach(|| {
                 let model = model.lock().unwrap_or_else(|p| p.into_inner());
@@ -264,26 +257,18 @@ pub fn localize<'py>(
     let tracking = track;
     let request = LocalizeRequest { sequence, name, camera, init, refine, keep_iterations_of: figure_frames };
     let source_model = model_source(model);
-    let interrupt: Mutex<Option<PyErr>> = Mutex::new(None);
+    let interrupt = Interrupt::default();
     let summary = py.detach(|| -> Result<String, LocalizeError> {
         let model = Model::load(&source_model, &device)?;
         let frames = open_sequence(&request, &model)?;
-        let output = run_localize(&model, &frames, &request, &source, &device, &mut |_, _, _| match Python::attach(|py| py.check_signals()) {
-            Ok(()) => ControlFlow::Continue(()),
-            Err(e) => {
-                *interrupt.lock().unwrap_or_else(|p| p.into_inner()) = Some(e);
-                ControlFlow::Break(())
-            }
-        })?;
+        let output = run_localize(&model, &frames, &request, &source, &device, &mut |_, _, _| interrupt.poll())?;
         let summary = summarise(&output, &model.weights.display().to_string(), model.arch.name(), tracking);
         write_outputs(&out, &output, &summary)?;
         serde_json::to_string(&summary).map_err(|e| LocalizeError::Argument { what: e.to_string() })
     });
-    let summary = match summary {
-        Err(LocalizeError::Stopped { .. }) if interrupt.lock().map(|i| i.is_some()).unwrap_or(false) => {
-            return Err(interrupt.into_inner().unwrap_or_else(|p| p.into_inner()).expect("checked"));
-        }
-        other => other.map_err(lear_err)?,
+    let summary = match (summary, interrupt.take()) {
+        (Err(LocalizeError::Stopped { .. }), Some(keyboard)) => return Err(keyboard),
+        (other, _) => other.map_err(lear_err)?,
     };
     py.import("json")?.call_method1("loads", (summary,))
 }

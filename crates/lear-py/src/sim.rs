@@ -2,15 +2,13 @@
 //! layout (events, LiDAR map, GT poses, calibration; data-formats.md §5), as `lear simulate`
 //! does, through the same function (`lear_sim::simulate_to_folder`).
 
-use std::ops::ControlFlow;
 use std::path::PathBuf;
-use std::sync::Mutex;
 
 use lear_sim::{FolderError, Scene, SimConfig, preset, simulate_to_folder};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyDictMethods};
 
-use crate::error::{lear_err, value_err};
+use crate::error::{Interrupt, lear_err, value_err};
 
 /// Simulates a sequence into the folder `out` (created if missing), as `lear simulate`: the
 /// `preset` scene ("indoor", "corridor", "outdoor", "forest", varied by `seed`) or a scene
@@ -64,21 +62,10 @@ pub fn simulate<'py>(
         None => self::preset_scene(preset, settings.seed)?,
     };
     let name = name.unwrap_or_else(|| format!("sim_{}_{}", world.name, settings.seed));
-    let interrupt: Mutex<Option<PyErr>> = Mutex::new(None);
-    let written = py.detach(|| {
-        simulate_to_folder(&out, &name, &world, &settings, &mut |_| {
-            // Signals are only seen with the GIL: take it briefly at each progress report.
-            match Python::attach(|py| py.check_signals()) {
-                Ok(()) => ControlFlow::Continue(()),
-                Err(e) => {
-                    *interrupt.lock().unwrap_or_else(|p| p.into_inner()) = Some(e);
-                    ControlFlow::Break(())
-                }
-            }
-        })
-    });
+    let interrupt = Interrupt::default();
+    let written = py.detach(|| simulate_to_folder(&out, &name, &world, &settings, &mut |_| interrupt.poll()));
     let written = match written {
-        Err(FolderError::Stopped) => return Err(interrupt.into_inner().unwrap_or_else(|p| p.into_inner()).unwrap_or_else(|| lear_err(FolderError::Stopped))),
+        Err(FolderError::Stopped) => return Err(interrupt.take().unwrap_or_else(|| lear_err(FolderError::Stopped))),
         other => other.map_err(lear_err)?,
     };
     let dict = PyDict::new(py);
