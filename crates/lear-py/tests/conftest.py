@@ -1,5 +1,5 @@
 """Shared fixtures: seeded synthetic events, and the `lear` command-line binary whose outputs
-the bindings must equal (LEAR_BIN; .ci/run sets it to the binary built beside the wheel)."""
+the bindings must equal (LEAR_BIN; scripts/test.sh sets it to the binary built beside the module)."""
 
 import os
 import shutil
