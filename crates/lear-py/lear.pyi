@@ -137,8 +137,10 @@ def simulate(
     scene: Optional[Path] = None,
     name: Optional[str] = None,
     config: Optional[Path] = None,
+    checkpoint_every_s: float = 30.0,
 ) -> dict:
-    """A synthetic sequence in the M3ED layout (``lear simulate``); the paths and counts."""
+    """A synthetic sequence in the M3ED layout (``lear simulate``); the paths and counts. A run
+    stopped by Ctrl-C goes on from its checkpoint when called again with the same arguments."""
 
 class Localizer:
     """A trained LEAR or EVLoc network: ``model`` is "default", a model folder or file, or a

@@ -2,7 +2,8 @@
 //!
 //! Writes `<seq>_data.h5`, `<seq>_pose_gt.h5`, `<seq>_global.pcd`, `<seq>_scene.toml` (the scene
 //! that was simulated), `<seq>_preview.png` and `resolved.toml` (the settings) into `--out`.
-//! Precedence: defaults < `--config` file < flags.
+//! Precedence: defaults < `--config` file < flags. A run killed or stopped part-way goes on from
+//! its last checkpoint when started again with the same settings (lear-sim's `folder` docs).
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -44,6 +45,16 @@ pub struct SimulateArgs {
     /// Sequence name, the prefix of the files [default: sim_<preset>_<seed>].
     #[arg(long)]
     name: Option<String>,
+    /// Wall time between checkpoints, s: a killed run started again loses at most this much.
+    #[arg(long, default_value_t = 30.0, value_parser = seconds_arg)]
+    checkpoint_every_s: f64,
+}
+
+fn seconds_arg(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        _ => Err(format!("{text:?} is not a duration in seconds (a number ≥ 0)")),
+    }
 }
 
 fn read_config(path: Option<&Path>) -> anyhow::Result<SimConfig> {
@@ -51,8 +62,6 @@ fn read_config(path: Option<&Path>) -> anyhow::Result<SimConfig> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading simulator settings {}", path.display()))?;
     toml::from_str(&text).with_context(|| format!("parsing simulator settings {}", path.display()))
 }
-
-/// Writes `bytes` to `path` atomically (lear-io).
 
 /// Runs `lear simulate`.
 pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
@@ -84,11 +93,15 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     }
     bar.set_message(format!("{name}: {} s at {}×{}", config.seconds, config.width, config.height));
     let started = std::time::Instant::now();
-    let written = simulate_to_folder(&args.out, &name, &scene, &config, &mut |f| {
+    let every = std::time::Duration::from_secs_f64(args.checkpoint_every_s);
+    let written = simulate_to_folder(&args.out, &name, &scene, &config, every, &mut |f| {
         bar.set_position((f * 1000.0) as u64);
         std::ops::ControlFlow::Continue(())
     })?;
     bar.finish_and_clear();
+    if let Some(t_us) = written.resumed_at_us {
+        tracing::info!("went on from the checkpoint at {:.3} s of simulated time", t_us as f64 * 1e-6);
+    }
     let paths = &written.paths;
     tracing::info!(
         events = written.events,

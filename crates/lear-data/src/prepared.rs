@@ -241,10 +241,11 @@ impl PreparedSequence {
         if t_us.len() != k || point_offsets.len() != k + 1 || win.len() != k || filt.len() != k {
             return Err(bad(format!("the `/frames` tables disagree in length ({k} frames)")));
         }
-        if point_offsets.windows(2).any(|w| w[1] < w[0]) || point_offsets[k] * 3 != n_points {
+        if point_offsets.windows(2).any(|w| w[1] < w[0]) || point_offsets[k].checked_mul(3) != Some(n_points) {
             return Err(bad("`/frames/point_offsets` does not match `/points`".into()));
         }
-        if n_frames != k * 2 * camera.width * camera.height || index.windows(2).any(|w| w[1] <= w[0]) {
+        let frame_values = [2, camera.width, camera.height].iter().try_fold(k, |a, &b| a.checked_mul(b));
+        if frame_values != Some(n_frames) || index.windows(2).any(|w| w[1] <= w[0]) {
             return Err(bad("`/event_frames` or `/frames/index` does not match the frame table".into()));
         }
         let skipped = file.read_string("/skipped")?.lines().map(str::to_owned).collect();

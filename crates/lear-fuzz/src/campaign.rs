@@ -14,7 +14,8 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail};
 use serde::{Deserialize, Serialize};
 
-use crate::mutate::mutate;
+use crate::mutate::{Mutation, mutate};
+use crate::structure::Tree;
 use crate::targets::Target;
 
 /// What happened to the inputs of one target.
@@ -34,6 +35,9 @@ pub struct Tally {
     pub hangs: u64,
     /// The slowest input, ms.
     pub slowest_ms: f64,
+    /// Of the inputs, those made by a structure-aware mutation (HDF5 targets).
+    #[serde(default)]
+    pub structural: u64,
 }
 
 /// Exit status of a worker that stopped on a hang.
@@ -103,6 +107,38 @@ fn write_state(path: &Path, state: &State) -> anyhow::Result<()> {
     Ok(lear_io::write_bytes(path, toml::to_string(state)?.as_bytes())?)
 }
 
+/// Where the inputs of a target come from: byte-level mutations of the seed file, and for an
+/// HDF5 target every second input a structure-aware one of its tree ([`crate::structure`]).
+struct Inputs {
+    original: Vec<u8>,
+    tree: Option<Tree>,
+    text: bool,
+    seed: u64,
+}
+
+impl Inputs {
+    fn new(target: &Target, seed_file: &Path, seed: u64) -> anyhow::Result<Inputs> {
+        let original = std::fs::read(seed_file).with_context(|| format!("reading the seed {}", seed_file.display()))?;
+        let tree = if target.hdf5 { Some(Tree::read(seed_file).with_context(|| format!("{}: modelling the seed", target.name))?) } else { None };
+        Ok(Inputs { original, tree, text: target.text, seed })
+    }
+
+    /// Writes input `index` to `path`: its bytes, what was done, and whether it is structural.
+    /// A structural mutation that HDF5 will not write (an attribute past the header limit,
+    /// say) gives way to a byte-level one.
+    fn write(&self, index: u64, path: &Path) -> anyhow::Result<(Vec<u8>, Mutation, bool)> {
+        if let Some(tree) = self.tree.as_ref().filter(|_| index % 2 == 1) {
+            let (mutated, mutation) = tree.mutated(self.seed, index);
+            if mutated.write(path).is_ok() {
+                return Ok((std::fs::read(path)?, mutation, true));
+            }
+        }
+        let (bytes, mutation) = mutate(&self.original, self.seed, index, self.text);
+        std::fs::write(path, &bytes)?;
+        Ok((bytes, mutation, false))
+    }
+}
+
 fn save_finding(root: &Path, target: &Target, rel: &Path, kind: &str, index: u64, bytes: &[u8], note: &str) -> anyhow::Result<()> {
     let saved = finding_path(root, target, rel, kind, index);
     std::fs::create_dir_all(saved.parent().expect("has a parent"))?;
@@ -116,12 +152,19 @@ fn save_finding(root: &Path, target: &Target, rel: &Path, kind: &str, index: u64
 /// continuing the tally found there.
 pub fn work(target: &Target, root: &Path, seed: u64, from: u64, to: u64, limit: Duration) -> anyhow::Result<()> {
     let (seed_dir, rel) = self::seed(target, root)?;
-    let original = std::fs::read(seed_dir.join(&rel))?;
+    let inputs = Inputs::new(target, &seed_dir.join(&rel), seed)?;
+    let original = &inputs.original;
     let work = root.join("work").join(target.name);
     if work.exists() {
         std::fs::remove_dir_all(&work)?;
     }
     copy_dir(&seed_dir, &work)?;
+    if let Some(tree) = &inputs.tree {
+        // The tree rewritten unchanged must read as the seed does, or the structural inputs
+        // would test the rewrite instead of the reader.
+        tree.write(&work.join(&rel))?;
+        (target.read)(&work).map_err(|e| anyhow::anyhow!("{}: the seed rewritten from its tree is rejected: {e}", target.name))?;
+    }
     let state_file = state_path(root, target);
     let mut tally = read_state(&state_file).map(|s| s.tally).unwrap_or_default();
 
@@ -153,9 +196,9 @@ pub fn work(target: &Target, root: &Path, seed: u64, from: u64, to: u64, limit: 
         }));
     }
     for index in from..to {
-        let (bytes, mutation) = mutate(&original, seed, index, target.text);
+        let (bytes, mutation, structural) = inputs.write(index, &work.join(&rel))?;
         let ops = mutation.ops.join(" ");
-        std::fs::write(work.join(&rel), &bytes)?;
+        tally.structural += u64::from(structural);
         write_state(&state_file, &State { next: index, ops: ops.clone(), tally: tally.clone() })?;
         current.1.store(began.elapsed().as_millis() as u64, Ordering::SeqCst);
         current.0.store(index, Ordering::SeqCst);
@@ -174,7 +217,7 @@ pub fn work(target: &Target, root: &Path, seed: u64, from: u64, to: u64, limit: 
             }
         }
         // The seed again, for the files the next input does not touch.
-        std::fs::write(work.join(&rel), &original)?;
+        std::fs::write(work.join(&rel), original)?;
     }
     write_state(&state_file, &State { next: to, ops: String::new(), tally })?;
     Ok(())
@@ -185,7 +228,7 @@ pub fn work(target: &Target, root: &Path, seed: u64, from: u64, to: u64, limit: 
 /// worker. Returns the tally.
 pub fn run_target(exe: &Path, target: &Target, root: &Path, seed: u64, inputs: u64, limit: Duration, progress: &mut dyn FnMut(&Tally)) -> anyhow::Result<Tally> {
     let (seed_dir, rel) = self::seed(target, root)?;
-    let original = std::fs::read(seed_dir.join(&rel))?;
+    let source = Inputs::new(target, &seed_dir.join(&rel), seed)?;
     std::fs::create_dir_all(root.join("work"))?;
     let state_file = state_path(root, target);
     write_state(&state_file, &State::default())?;
@@ -205,7 +248,10 @@ pub fn run_target(exe: &Path, target: &Target, root: &Path, seed: u64, inputs: u
         } else {
             // The worker died on input `state.next`: a hang (the watchdog's exit) or a crash.
             let index = state.next;
-            let (bytes, _) = mutate(&original, seed, index, target.text);
+            let scratch = root.join("work").join(format!("{}.crashed", target.name));
+            // (The worker counted it as structural, if it was, before reading it.)
+            let (bytes, _, _) = source.write(index, &scratch)?;
+            let _ = std::fs::remove_file(&scratch);
             let marker = hang_marker(root, target);
             let kind = if status.code() == Some(HANG_EXIT) || marker.exists() { "hang" } else { "crash" };
             let _ = std::fs::remove_file(&marker);
@@ -246,16 +292,17 @@ pub fn replay(target: &Target, input: &Path, root: &Path) -> anyhow::Result<Resu
 pub fn table(rows: &[(&Target, Tally)], seed: u64, seconds: f64) -> String {
     use std::fmt::Write as _;
     let mut out = String::new();
-    let _ = writeln!(out, "| reader | target | inputs | accepted | rejected | panics | crashes | hangs | slowest (ms) |");
-    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(out, "| reader | target | inputs | of them structural | accepted | rejected | panics | crashes | hangs | slowest (ms) |");
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|");
     let mut total = Tally::default();
     for (t, r) in rows {
         let _ = writeln!(
             out,
-            "| {} | `{}` | {} | {} | {} | {} | {} | {} | {:.0} |",
-            t.reader, t.name, r.inputs, r.accepted, r.rejected, r.panics, r.crashes, r.hangs, r.slowest_ms
+            "| {} | `{}` | {} | {} | {} | {} | {} | {} | {} | {:.0} |",
+            t.reader, t.name, r.inputs, r.structural, r.accepted, r.rejected, r.panics, r.crashes, r.hangs, r.slowest_ms
         );
         total.inputs += r.inputs;
+        total.structural += r.structural;
         total.accepted += r.accepted;
         total.rejected += r.rejected;
         total.panics += r.panics;
@@ -265,8 +312,8 @@ pub fn table(rows: &[(&Target, Tally)], seed: u64, seconds: f64) -> String {
     }
     let _ = writeln!(
         out,
-        "| **all** | | **{}** | {} | {} | **{}** | **{}** | **{}** | {:.0} |\n\ncampaign seed {seed}, {seconds:.0} s",
-        total.inputs, total.accepted, total.rejected, total.panics, total.crashes, total.hangs, total.slowest_ms
+        "| **all** | | **{}** | {} | {} | {} | **{}** | **{}** | **{}** | {:.0} |\n\ncampaign seed {seed}, {seconds:.0} s",
+        total.inputs, total.structural, total.accepted, total.rejected, total.panics, total.crashes, total.hangs, total.slowest_ms
     );
     out
 }

@@ -6,6 +6,7 @@
 
 mod campaign;
 mod mutate;
+mod structure;
 mod targets;
 
 use std::path::PathBuf;

@@ -22,6 +22,8 @@ pub struct Target {
     /// Left out of a campaign (with a note) when its seed cannot be made here: the `.pth`
     /// seed is a fixture beside the project, not something the harness can write.
     pub optional: bool,
+    /// An HDF5 file: every second input is a structure-aware mutation ([`crate::structure`]).
+    pub hdf5: bool,
     /// Writes a valid seed into the (empty) folder; returns the file to mutate.
     pub seed: fn(&Path) -> anyhow::Result<PathBuf>,
     /// Reads the seed folder as the tools would. `Err` is a clean rejection.
@@ -258,6 +260,44 @@ fn read_m3ed(dir: &Path) -> Result<(), String> {
     Ok(())
 }
 
+/// A prepared sequence (`lear prepare`'s format, lear-data's `prepared` module) of the M3ED
+/// seed sequence, and its dataset description.
+fn seed_prepared(dir: &Path) -> anyhow::Result<PathBuf> {
+    let raw = dir.join("raw");
+    let files = seed_m3ed(&raw)?;
+    let opts = lear_data::PrepareOptions {
+        camera: lear_data::Camera::Left,
+        range: lear_data::MapRange::Indoor,
+        events: lear_data::EventFrameOptions::default(),
+        threads: 1,
+    };
+    let report = lear_data::prepare_m3ed(&files, dir, &opts, &|_, _| {})?;
+    std::fs::remove_dir_all(&raw)?;
+    Ok(report.out)
+}
+
+/// Opens the prepared seed as a dataset (one sequence, 70/30 temporal split), as training and
+/// evaluation do, and builds a training and an evaluation sample from its first frames.
+fn read_prepared(dir: &Path) -> Result<(), String> {
+    use lear_data::description::{DatasetDescription, SequenceEntry, SequenceSplit};
+    let description = DatasetDescription {
+        name: "fuzz".into(),
+        val_fraction: 0.0,
+        sequences: vec![SequenceEntry { name: "sim_fuzz".into(), split: SequenceSplit::Temporal, margins: [0, 0], right_camera: false }],
+    };
+    let dataset = lear_data::Dataset::open(dir, description).map_err(|e| e.to_string())?;
+    let options = lear_data::SampleOptions { crop_width: 32, crop_height: 24, ..lear_data::SampleOptions::default() };
+    let h_s = lear_geom::Perturbation { tx: 0.05, rz: 0.02, ..lear_geom::Perturbation::IDENTITY };
+    for (split, targets) in [(lear_data::Split::Train, lear_data::Targets::Training), (lear_data::Split::Test, lear_data::Targets::None)] {
+        for r in dataset.frames(split).iter().take(2) {
+            let frame = dataset.sequences[r.sequence].frame(r.row).map_err(|e| e.to_string())?;
+            let crop = lear_depth::CropWindow::centre_test(frame.camera.width, frame.camera.height, 32, 24).map_err(|e| e.to_string())?;
+            ok(lear_data::build_sample(&frame, &h_s, crop, &options, targets))?;
+        }
+    }
+    Ok(())
+}
+
 fn read_dsec(dir: &Path) -> Result<(), String> {
     use lear_data::FrameSource;
     let files = lear_data::dsec::DsecFiles::in_dir(&dir.join("zurich_city_99_a")).map_err(|e| e.to_string())?;
@@ -323,7 +363,7 @@ fn self_test() -> Target {
         name: "self-test",
         reader: "the harness's own check",
         text: false,
-        weight: 1, optional: false,
+        weight: 1, optional: false, hdf5: false,
         seed: |d| {
             let path = d.join("x.bin");
             std::fs::write(&path, [0x03u8, 1, 2, 3])?;
@@ -357,36 +397,36 @@ pub fn all() -> Vec<Target> {
 /// The project's readers.
 fn readers() -> Vec<Target> {
     vec![
-        Target { name: "pcd-ascii", reader: "PCD, DATA ascii", text: true, weight: 40, optional: false, seed: seed_pcd_ascii, read: |d| point_map(d, "map.pcd") },
-        Target { name: "pcd-binary", reader: "PCD, DATA binary", text: false, weight: 40, optional: false, seed: seed_pcd_binary, read: |d| point_map(d, "map.pcd") },
+        Target { name: "pcd-ascii", reader: "PCD, DATA ascii", text: true, weight: 40, optional: false, hdf5: false, seed: seed_pcd_ascii, read: |d| point_map(d, "map.pcd") },
+        Target { name: "pcd-binary", reader: "PCD, DATA binary", text: false, weight: 40, optional: false, hdf5: false, seed: seed_pcd_binary, read: |d| point_map(d, "map.pcd") },
         Target {
             name: "pcd-binary-compressed",
             reader: "PCD, DATA binary_compressed (LZF)",
             text: false,
-            weight: 40, optional: false,
+            weight: 40, optional: false, hdf5: false,
             seed: seed_pcd_compressed,
             read: |d| point_map(d, "map.pcd"),
         },
-        Target { name: "ply-ascii", reader: "PLY, ascii", text: true, weight: 30, optional: false, seed: seed_ply_ascii, read: |d| point_map(d, "map.ply") },
-        Target { name: "ply-binary", reader: "PLY, binary_little_endian", text: false, weight: 30, optional: false, seed: seed_ply_binary, read: |d| point_map(d, "map.ply") },
-        Target { name: "npy-points", reader: "point map .npy", text: false, weight: 30, optional: false, seed: seed_npy_points, read: |d| point_map(d, "map.npy") },
-        Target { name: "events-csv", reader: "event CSV", text: true, weight: 40, optional: false, seed: seed_events_csv, read: |d| ok(lear_events::text_io::read_csv(&d.join("events.csv"))) },
-        Target { name: "events-npy", reader: "event .npy", text: false, weight: 30, optional: false, seed: seed_events_npy, read: |d| ok(lear_events::text_io::read_npy(&d.join("events.npy"))) },
+        Target { name: "ply-ascii", reader: "PLY, ascii", text: true, weight: 30, optional: false, hdf5: false, seed: seed_ply_ascii, read: |d| point_map(d, "map.ply") },
+        Target { name: "ply-binary", reader: "PLY, binary_little_endian", text: false, weight: 30, optional: false, hdf5: false, seed: seed_ply_binary, read: |d| point_map(d, "map.ply") },
+        Target { name: "npy-points", reader: "point map .npy", text: false, weight: 30, optional: false, hdf5: false, seed: seed_npy_points, read: |d| point_map(d, "map.npy") },
+        Target { name: "events-csv", reader: "event CSV", text: true, weight: 40, optional: false, hdf5: false, seed: seed_events_csv, read: |d| ok(lear_events::text_io::read_csv(&d.join("events.csv"))) },
+        Target { name: "events-npy", reader: "event .npy", text: false, weight: 30, optional: false, hdf5: false, seed: seed_events_npy, read: |d| ok(lear_events::text_io::read_npy(&d.join("events.npy"))) },
         Target {
             name: "pnp-problem",
             reader: "PnP anchor problem (.pnp)",
             text: false,
             weight: 30,
-            optional: false,
+            optional: false, hdf5: false,
             seed: seed_pnp,
             read: |d| ok(lear_pnp::anchor::read_problem(&d.join("problem.pnp"))),
         },
-        Target { name: "init-pose-csv", reader: "init-pose CSV", text: true, weight: 40, optional: false, seed: seed_init_pose_csv, read: |d| ok(lear_geom::read_init_pose_csv_by_id(&d.join("init.csv"))) },
+        Target { name: "init-pose-csv", reader: "init-pose CSV", text: true, weight: 40, optional: false, hdf5: false, seed: seed_init_pose_csv, read: |d| ok(lear_geom::read_init_pose_csv_by_id(&d.join("init.csv"))) },
         Target {
             name: "scene-toml",
             reader: "simulator scene TOML",
             text: true,
-            weight: 30, optional: false,
+            weight: 30, optional: false, hdf5: false,
             seed: seed_scene_toml,
             read: |d| {
                 let path = d.join("scene.toml");
@@ -394,21 +434,21 @@ fn readers() -> Vec<Target> {
                 ok(lear_sim::Scene::from_toml(&text, &path))
             },
         },
-        Target { name: "run-toml", reader: "training run TOML", text: true, weight: 30, optional: false, seed: seed_run_toml, read: |d| ok(lear_train::TrainConfig::read(&d.join("run.toml"))) },
+        Target { name: "run-toml", reader: "training run TOML", text: true, weight: 30, optional: false, hdf5: false, seed: seed_run_toml, read: |d| ok(lear_train::TrainConfig::read(&d.join("run.toml"))) },
         Target {
             name: "dataset-toml",
             reader: "dataset description TOML",
             text: true,
-            weight: 20, optional: false,
+            weight: 20, optional: false, hdf5: false,
             seed: seed_dataset_toml,
             read: |d| ok(lear_data::description::DatasetDescription::read(&d.join("dataset.toml"))),
         },
-        Target { name: "model-card", reader: "model card TOML", text: true, weight: 20, optional: false, seed: seed_model_card, read: |d| ok(lear_localize::ModelCard::read(&d.join("model.toml"))) },
+        Target { name: "model-card", reader: "model card TOML", text: true, weight: 20, optional: false, hdf5: false, seed: seed_model_card, read: |d| ok(lear_localize::ModelCard::read(&d.join("model.toml"))) },
         Target {
             name: "bpk",
             reader: ".bpk model file (EVLoc)",
             text: false,
-            weight: 20, optional: false,
+            weight: 20, optional: false, hdf5: false,
             seed: seed_bpk,
             read: |d| ok(lear_net::load_evloc(&d.join("model.bpk"), &Device::flex())),
         },
@@ -416,31 +456,41 @@ fn readers() -> Vec<Target> {
             name: "m3ed-data-h5",
             reader: "M3ED <seq>_data.h5 (events, calibration, ms_map_idx) + frames",
             text: false,
-            weight: 4, optional: false,
+            weight: 4, optional: false, hdf5: true,
             seed: |d| Ok(seed_m3ed(d)?.data),
             read: read_m3ed,
         },
-        Target { name: "m3ed-pose-h5", reader: "M3ED <seq>_pose_gt.h5", text: false, weight: 4, optional: false, seed: |d| Ok(seed_m3ed(d)?.pose_gt), read: read_m3ed },
-        Target { name: "m3ed-global-pcd", reader: "M3ED <seq>_global.pcd", text: false, weight: 4, optional: false, seed: |d| Ok(seed_m3ed(d)?.global_map), read: read_m3ed },
-        Target { name: "dsec-events-h5", reader: "DSEC events.h5 (Blosc)", text: false, weight: 4, optional: false, seed: |d| dsec_seed(d, "events/left/events.h5"), read: read_dsec },
-        Target { name: "dsec-rectify-h5", reader: "DSEC rectify_map.h5", text: false, weight: 4, optional: false, seed: |d| dsec_seed(d, "events/left/rectify_map.h5"), read: read_dsec },
-        Target { name: "dsec-calibration", reader: "DSEC cam_to_cam.yaml", text: true, weight: 20, optional: false, seed: |d| dsec_seed(d, "calibration/cam_to_cam.yaml"), read: read_dsec },
-        Target { name: "dsec-timestamps", reader: "DSEC disparity timestamps", text: true, weight: 20, optional: false, seed: |d| dsec_seed(d, "disparity/timestamps.txt"), read: read_dsec },
+        Target { name: "m3ed-pose-h5", reader: "M3ED <seq>_pose_gt.h5", text: false, weight: 4, optional: false, hdf5: true, seed: |d| Ok(seed_m3ed(d)?.pose_gt), read: read_m3ed },
+        Target { name: "m3ed-global-pcd", reader: "M3ED <seq>_global.pcd", text: false, weight: 4, optional: false, hdf5: false, seed: |d| Ok(seed_m3ed(d)?.global_map), read: read_m3ed },
+        Target { name: "dsec-events-h5", reader: "DSEC events.h5 (Blosc)", text: false, weight: 4, optional: false, hdf5: true, seed: |d| dsec_seed(d, "events/left/events.h5"), read: read_dsec },
+        Target { name: "dsec-rectify-h5", reader: "DSEC rectify_map.h5", text: false, weight: 4, optional: false, hdf5: true, seed: |d| dsec_seed(d, "events/left/rectify_map.h5"), read: read_dsec },
+        Target { name: "dsec-calibration", reader: "DSEC cam_to_cam.yaml", text: true, weight: 20, optional: false, hdf5: false, seed: |d| dsec_seed(d, "calibration/cam_to_cam.yaml"), read: read_dsec },
+        Target { name: "dsec-timestamps", reader: "DSEC disparity timestamps", text: true, weight: 20, optional: false, hdf5: false, seed: |d| dsec_seed(d, "disparity/timestamps.txt"), read: read_dsec },
         Target {
             name: "dsec-disparity-png",
             reader: "DSEC 16-bit disparity PNG",
             text: false,
-            weight: 4, optional: false,
+            weight: 4, optional: false, hdf5: false,
             seed: |d| dsec_seed(d, "disparity/event/000002.png"),
             read: read_dsec,
         },
-        Target { name: "mvsec-data-h5", reader: "MVSEC <seq>_data.hdf5", text: false, weight: 4, optional: false, seed: |d| mvsec_seed(d, "indoor_flying9_data.hdf5"), read: read_mvsec },
-        Target { name: "mvsec-gt-h5", reader: "MVSEC <seq>_gt.hdf5", text: false, weight: 4, optional: false, seed: |d| mvsec_seed(d, "indoor_flying9_gt.hdf5"), read: read_mvsec },
+        Target {
+            name: "prepared-h5",
+            reader: "prepared sequence <seq>_left.h5 (`lear prepare`) + dataset + samples",
+            text: false,
+            weight: 4,
+            optional: false,
+            hdf5: true,
+            seed: seed_prepared,
+            read: read_prepared,
+        },
+        Target { name: "mvsec-data-h5", reader: "MVSEC <seq>_data.hdf5", text: false, weight: 4, optional: false, hdf5: true, seed: |d| mvsec_seed(d, "indoor_flying9_data.hdf5"), read: read_mvsec },
+        Target { name: "mvsec-gt-h5", reader: "MVSEC <seq>_gt.hdf5", text: false, weight: 4, optional: false, hdf5: true, seed: |d| mvsec_seed(d, "indoor_flying9_gt.hdf5"), read: read_mvsec },
         Target {
             name: "pth",
             reader: "official .pth checkpoint import (EVLoc)",
             text: false,
-            weight: 1, optional: true,
+            weight: 1, optional: true, hdf5: false,
             seed: seed_pth,
             read: |d| ok(lear_net::import::import_evloc(&d.join("model.pth"), &Device::flex())),
         },

@@ -22,13 +22,13 @@ fn the_harness_counts_and_saves_panics_crashes_and_hangs() {
     let report = std::fs::read_to_string(out.path().join("report.md")).unwrap();
     let row = report.lines().find(|l| l.contains("`self-test`")).unwrap().to_string();
     let cells: Vec<&str> = row.split('|').map(str::trim).collect();
-    // | reader | target | inputs | accepted | rejected | panics | crashes | hangs | slowest |
+    // | reader | target | inputs | structural | accepted | rejected | panics | crashes | hangs | slowest |
     assert_eq!(cells[3], "400", "{row}");
     let count = |kind: &str| std::fs::read_dir(out.path().join("findings/self-test")).unwrap().filter(|e| {
         let name = e.as_ref().unwrap().file_name().to_string_lossy().into_owned();
         name.starts_with(kind) && name.ends_with(".bin")
     }).count();
-    for (cell, kind) in [(6, "panic"), (7, "crash"), (8, "hang")] {
+    for (cell, kind) in [(7, "panic"), (8, "crash"), (9, "hang")] {
         let n: usize = cells[cell].parse().unwrap();
         assert!(n > 0, "no {kind} in {row}");
         assert_eq!(n, count(kind), "{kind}: the table and the saved inputs disagree: {row}");
@@ -53,6 +53,21 @@ fn a_short_campaign_over_the_fast_readers_finds_nothing() {
     let report = String::from_utf8_lossy(&output.stdout);
     assert!(output.status.success(), "{report}\n{}", String::from_utf8_lossy(&output.stderr));
     assert!(report.contains("| **2600** |"), "{report}");
+}
+
+#[test]
+fn a_short_structural_campaign_over_hdf5_readers_finds_nothing() {
+    let out = tempfile::tempdir().unwrap();
+    let output = lear_fuzz().args(["run", "--targets", "m3ed-pose-h5,prepared-h5", "--inputs", "240", "--seed", "5", "--out"]).arg(out.path()).output().unwrap();
+    let report = String::from_utf8_lossy(&output.stdout);
+    assert!(output.status.success(), "{report}\n{}", String::from_utf8_lossy(&output.stderr));
+    for target in ["`m3ed-pose-h5`", "`prepared-h5`"] {
+        let row = report.lines().find(|l| l.contains(target)).unwrap_or_else(|| panic!("no {target} row: {report}"));
+        let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+        let (inputs, structural): (u64, u64) = (cells[3].parse().unwrap(), cells[4].parse().unwrap());
+        // Every second input is structural, less those HDF5 would not write.
+        assert!(inputs > 0 && structural * 3 >= inputs && structural * 2 <= inputs, "{row}");
+    }
 }
 
 #[test]

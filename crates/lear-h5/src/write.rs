@@ -277,6 +277,54 @@ impl H5File {
         })
     }
 
+    /// Reopens a dataset made by [`H5File::create_appendable`] (a file opened with
+    /// [`H5File::open_rw`]) to go on appending after its first `rows` rows: rows past them
+    /// (written after a checkpoint by a run that was then killed) are cut off. Errors when the
+    /// dataset is not growable, holds another type or row shape, or has fewer than `rows` rows.
+    pub fn resume_appendable<T: H5Type>(
+        &self,
+        object: &str,
+        row_shape: &[usize],
+        rows: usize,
+    ) -> Result<Appender<T>> {
+        let ds = self.dataset(object)?;
+        let found = ds
+            .dtype()
+            .and_then(|dt| dt.to_descriptor())
+            .map_err(self.op_err(object, "read its datatype"))?;
+        let expected = T::type_descriptor();
+        if found != expected {
+            return Err(H5Error::DType {
+                path: self.path.clone(),
+                object: object.to_owned(),
+                found: format!("{found}"),
+                expected: format!("{expected}"),
+            });
+        }
+        let shape = ds.shape();
+        if !ds.is_resizable() || shape.len() != row_shape.len() + 1 || shape[1..] != *row_shape || shape[0] < rows {
+            return Err(H5Error::Shape {
+                path: self.path.clone(),
+                object: object.to_owned(),
+                found: shape,
+                expected: format!("a growable dataset of at least {rows} rows of {row_shape:?}"),
+            });
+        }
+        let mut kept = vec![rows];
+        kept.extend_from_slice(row_shape);
+        ds.resize(kept.as_slice())
+            .map_err(self.op_err(object, "cut the dataset back"))?;
+        Ok(Appender {
+            ds,
+            file: self.path.clone(),
+            object: object.to_owned(),
+            row_shape: row_shape.to_vec(),
+            row_len: row_shape.iter().product(),
+            rows,
+            _t: PhantomData,
+        })
+    }
+
     /// Writes a whole 1-D dataset in one go.
     pub fn write_1d<T: H5Type>(
         &self,

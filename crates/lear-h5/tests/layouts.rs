@@ -329,3 +329,33 @@ mod props {
         }
     }
 }
+
+#[test]
+fn a_resumed_appendable_drops_rows_past_the_checkpoint_and_goes_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("resume.h5");
+    let t = ramp_t(150_000);
+    {
+        let f = H5File::create(&path).unwrap();
+        let mut at = f
+            .create_appendable::<i64>("/t", &[], &DatasetOptions::m3ed_events())
+            .unwrap();
+        at.append(&t[..100_000]).unwrap();
+        // Rows a killed run wrote after its checkpoint at 90 000: garbage to be cut off.
+        at.append(&vec![-1i64; 7_000]).unwrap();
+        f.close().unwrap();
+    }
+    {
+        let f = H5File::open_rw(&path).unwrap();
+        let mut at = f.resume_appendable::<i64>("/t", &[], 90_000).unwrap();
+        assert_eq!(at.rows(), 90_000);
+        at.append(&t[90_000..]).unwrap();
+        let wrong_type = f.resume_appendable::<u16>("/t", &[], 10).err().unwrap().to_string();
+        assert!(wrong_type.contains("resume.h5") && wrong_type.contains("/t"), "{wrong_type}");
+        let too_many = f.resume_appendable::<i64>("/t", &[], 10_000_000).err().unwrap().to_string();
+        assert!(too_many.contains("at least 10000000 rows"), "{too_many}");
+        f.close().unwrap();
+    }
+    let f = H5File::open(&path).unwrap();
+    assert_eq!(f.read_1d::<i64>("/t").unwrap(), t);
+}

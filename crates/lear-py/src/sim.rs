@@ -17,10 +17,12 @@ use crate::error::{Interrupt, lear_err, value_err};
 /// events. Writes `<name>_data.h5`, `<name>_pose_gt.h5`, `<name>_global.pcd` (M3ED layout),
 /// the scene, the resolved settings and a preview PNG, each atomically; `name` defaults to
 /// `sim_<scene>_<seed>`. Runs without the GIL; Ctrl-C stops it (KeyboardInterrupt) and leaves
-/// none of the sequence's files (events, poses, map, preview) under a final name. Returns a
-/// dict of the paths and counts.
+/// none of the sequence's files (events, poses, map, preview) under a final name, but a
+/// checkpoint (also saved every `checkpoint_every_s` seconds of wall time) from which the same
+/// call goes on. Returns a dict of the paths and counts, and `resumed_at_s`, the simulated time
+/// of the checkpoint it went on from (None: it started afresh).
 #[pyfunction]
-#[pyo3(signature = (out, preset="indoor", seconds=None, seed=None, width=None, height=None, noise=false, scene=None, name=None, config=None))]
+#[pyo3(signature = (out, preset="indoor", seconds=None, seed=None, width=None, height=None, noise=false, scene=None, name=None, config=None, checkpoint_every_s=30.0))]
 #[allow(clippy::too_many_arguments)] // the flags of `lear simulate`
 pub fn simulate<'py>(
     py: Python<'py>,
@@ -34,7 +36,12 @@ pub fn simulate<'py>(
     scene: Option<PathBuf>,
     name: Option<String>,
     config: Option<PathBuf>,
+    checkpoint_every_s: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
+    if !(checkpoint_every_s.is_finite() && checkpoint_every_s >= 0.0) {
+        return Err(value_err(format!("checkpoint_every_s = {checkpoint_every_s} is not a duration in seconds (≥ 0)")));
+    }
+    let every = std::time::Duration::from_secs_f64(checkpoint_every_s);
     let mut settings = match &config {
         Some(path) => {
             let text = std::fs::read_to_string(path).map_err(|e| lear_err(FolderError::Io { path: path.clone(), source: e }))?;
@@ -63,7 +70,7 @@ pub fn simulate<'py>(
     };
     let name = name.unwrap_or_else(|| format!("sim_{}_{}", world.name, settings.seed));
     let interrupt = Interrupt::default();
-    let written = py.detach(|| simulate_to_folder(&out, &name, &world, &settings, &mut |_| interrupt.poll()));
+    let written = py.detach(|| simulate_to_folder(&out, &name, &world, &settings, every, &mut |_| interrupt.poll()));
     let written = match written {
         Err(FolderError::Stopped) => return Err(interrupt.take().unwrap_or_else(|| lear_err(FolderError::Stopped))),
         other => other.map_err(lear_err)?,
@@ -79,6 +86,7 @@ pub fn simulate<'py>(
     dict.set_item("frames", written.frames)?;
     dict.set_item("map_points", written.map_points)?;
     dict.set_item("poses", written.poses)?;
+    dict.set_item("resumed_at_s", written.resumed_at_us.map(|t| t as f64 * 1e-6))?;
     Ok(dict)
 }
 

@@ -91,6 +91,24 @@ pub struct Esim {
     initialised: bool,
 }
 
+/// What [`Esim`] remembers between two frames, besides the thresholds its seed draws: the state
+/// a resumed simulation restores to continue exactly where a checkpoint left it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EsimState {
+    /// Frames fed in after the first (seeds the shot noise of the next interval).
+    pub frame_index: u64,
+    /// Per-pixel reference log intensity (the level of the last event), row-major.
+    pub reference: Vec<f32>,
+    /// Per-pixel log intensity of the last frame.
+    pub last_log: Vec<f32>,
+    /// Per-pixel time of the last event, µs (`i64::MIN`: none yet; for the refractory period).
+    pub last_event_us: Vec<i64>,
+    /// Time of the last frame, µs.
+    pub last_t_us: i64,
+    /// Whether the first frame has been fed in.
+    pub initialised: bool,
+}
+
 /// `L = ln(ε + I)` of a linear intensity frame.
 pub fn log_frame(intensity: &[f32], log_eps: f64) -> Vec<f32> {
     let eps = log_eps as f32;
@@ -126,6 +144,37 @@ impl Esim {
             last_t_us: 0,
             initialised: false,
         }
+    }
+
+    /// The state between frames (see [`EsimState`]).
+    pub fn state(&self) -> EsimState {
+        EsimState {
+            frame_index: self.frame_index,
+            reference: self.reference.clone(),
+            last_log: self.last_log.clone(),
+            last_event_us: self.last_event_us.clone(),
+            last_t_us: self.last_t_us,
+            initialised: self.initialised,
+        }
+    }
+
+    /// Continues from `state`, taken by [`Esim::state`] of a simulator with the same sensor
+    /// size, configuration and seed. Errors (naming the array) when a per-pixel array does not
+    /// have one value per pixel.
+    pub fn restore(&mut self, state: EsimState) -> Result<(), String> {
+        let n = self.width * self.height;
+        for (name, len) in [("reference", state.reference.len()), ("last_log", state.last_log.len()), ("last_event_us", state.last_event_us.len())] {
+            if len != n {
+                return Err(format!("{name} holds {len} values for a {}×{} sensor", self.width, self.height));
+            }
+        }
+        self.frame_index = state.frame_index;
+        self.reference = state.reference;
+        self.last_log = state.last_log;
+        self.last_event_us = state.last_event_us;
+        self.last_t_us = state.last_t_us;
+        self.initialised = state.initialised;
+        Ok(())
     }
 
     /// The configuration.

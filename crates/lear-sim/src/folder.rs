@@ -1,15 +1,24 @@
 //! A whole simulation written to a folder: the resolved settings (`resolved.toml`), the scene
 //! (`<name>_scene.toml`), the M3ED files of [`M3edWriter`] and the preview PNG. The one
 //! implementation behind `lear simulate` and the Python `lear.simulate`.
+//!
+//! A run that is stopped or killed goes on where it stopped when it is started again with the
+//! same settings: every `checkpoint_every` of wall time (and when stopped) the event loop's
+//! state is saved beside the data file's part ([`crate::checkpoint`]); a new run that finds a
+//! checkpoint of the same settings reopens the part, cuts off the events written after the
+//! checkpoint and continues, and its files hold what an uninterrupted run's hold. The LiDAR
+//! sweeps after the event loop (a fifth of the work) are not checkpointed.
 
 use std::cell::Cell;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
+use crate::checkpoint::{SimCheckpoint, checkpoint_path};
 use crate::m3ed_writer::{M3edPaths, M3edWriter, WriteError};
 use crate::preview::preview_image;
 use crate::scene::Scene;
-use crate::sequence::{EventSink, SimConfig, SimError, simulate};
+use crate::sequence::{EventLoopState, EventSink, SimConfig, SimError, simulate_from};
 use crate::SimEvent;
 
 /// What [`simulate_to_folder`] wrote and measured.
@@ -27,6 +36,8 @@ pub struct FolderOutput {
     pub map_points: usize,
     /// GT poses.
     pub poses: usize,
+    /// Simulated time, µs, of the checkpoint this run went on from (`None`: it started afresh).
+    pub resumed_at_us: Option<i64>,
 }
 
 /// Why [`simulate_to_folder`] wrote no sequence. Files of a stopped or failed run are left
@@ -56,31 +67,67 @@ pub enum FolderError {
     Stopped,
 }
 
-/// Passes events on to the writer until `stop` is set.
-struct StoppableSink<'a> {
+/// Passes events on to the writer and saves a checkpoint every `every`, and once more when
+/// `stop` is set, after which it ends the run.
+struct CheckpointingSink<'a> {
     writer: &'a mut M3edWriter,
     stop: &'a Cell<bool>,
+    file: &'a Path,
+    settings: &'a str,
+    every: Duration,
+    last: Instant,
 }
 
-impl EventSink for StoppableSink<'_> {
+impl EventSink for CheckpointingSink<'_> {
     fn push(&mut self, events: &[SimEvent]) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+        self.writer.push(events)
+    }
+
+    fn checkpoint_due(&mut self, _t_us: i64) -> bool {
+        self.stop.get() || self.last.elapsed() >= self.every
+    }
+
+    fn checkpoint(&mut self, state: &EventLoopState) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+        let writer = self.writer.checkpoint()?;
+        SimCheckpoint { settings: self.settings.to_owned(), event_loop: state.clone(), writer }.save(self.file)?;
+        self.last = Instant::now();
         if self.stop.get() {
             return Err("interrupted".into());
         }
-        self.writer.push(events)
+        Ok(())
     }
+}
+
+/// The writer and loop state to go on from, when `file` is a checkpoint of `settings` whose
+/// data part is intact; `None` (and the checkpoint removed) otherwise.
+fn resume_point(out: &Path, name: &str, description: &str, file: &Path, settings: &str) -> Option<(M3edWriter, EventLoopState)> {
+    if !file.exists() {
+        return None;
+    }
+    let resumed = SimCheckpoint::load(file).ok().filter(|c| c.settings == settings).and_then(|c| {
+        let writer = M3edWriter::resume(out, name, description, &c.writer).ok()?;
+        Some((writer, c.event_loop))
+    });
+    if resumed.is_none() {
+        // Starting over: a checkpoint left beside the new run's part would not describe it.
+        let _ = std::fs::remove_file(file);
+    }
+    resumed
 }
 
 /// Simulates `scene` under `config` into `out` (created if missing) as sequence `name`:
 /// `resolved.toml`, `<name>_scene.toml`, `<name>_data.h5`, `<name>_pose_gt.h5`,
 /// `<name>_global.pcd`, `<name>_preview.png`, each written atomically. `progress(fraction)`
-/// is called as the work goes on; [`ControlFlow::Break`] stops the run at the next batch of
-/// events ([`FolderError::Stopped`]).
+/// is called as the work goes on; [`ControlFlow::Break`] stops the run after the next frame
+/// ([`FolderError::Stopped`]), with a checkpoint saved. A checkpoint is also saved every
+/// `checkpoint_every` of wall time; a run that finds one of the same settings goes on from it
+/// (module docs).
 pub fn simulate_to_folder(
     out: &Path,
     name: &str,
     scene: &Scene,
     config: &SimConfig,
+    checkpoint_every: Duration,
     progress: &mut dyn FnMut(f64) -> ControlFlow<()>,
 ) -> Result<FolderOutput, FolderError> {
     if name.is_empty() || name.contains(['/', '\\']) || name == "." || name == ".." {
@@ -99,16 +146,29 @@ pub fn simulate_to_folder(
     lear_io::write_bytes(&scene_file, scene.to_toml().as_bytes()).map_err(io(&scene_file))?;
 
     let description = format!("lear-sim scene {} seed {}", scene.name, config.seed);
-    let mut writer = M3edWriter::create(out, name, &description).map_err(FolderError::Write)?;
+    let fingerprint = format!("{settings}\n# scene\n{}\n# description\n{description}\n", scene.to_toml());
+    let checkpoint_file = checkpoint_path(out, name);
+    let (mut writer, resume) = match resume_point(out, name, &description, &checkpoint_file, &fingerprint) {
+        Some((writer, state)) => (writer, Some(state)),
+        None => (M3edWriter::create(out, name, &description).map_err(FolderError::Write)?, None),
+    };
+    let resumed_at_us = resume.as_ref().map(|state| state.t_us);
     let stop = Cell::new(false);
     let sequence = {
-        let mut sink = StoppableSink { writer: &mut writer, stop: &stop };
+        let mut sink = CheckpointingSink {
+            writer: &mut writer,
+            stop: &stop,
+            file: &checkpoint_file,
+            settings: &fingerprint,
+            every: checkpoint_every,
+            last: Instant::now(),
+        };
         let mut report = |fraction: f64| {
             if progress(fraction).is_break() {
                 stop.set(true);
             }
         };
-        simulate(scene, config, &mut sink, &mut report)
+        simulate_from(scene, config, resume, &mut sink, &mut report)
     };
     let sequence = match sequence {
         Err(_) if stop.get() => return Err(FolderError::Stopped),
@@ -117,6 +177,10 @@ pub fn simulate_to_folder(
         Ok(s) => s,
     };
     let paths = writer.finish(&sequence).map_err(FolderError::Write)?;
+    match std::fs::remove_file(&checkpoint_file) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(io(&checkpoint_file)(e)),
+        _ => {}
+    }
     let preview = match preview_image(&sequence) {
         Some(image) => {
             let png = out.join(format!("{name}_preview.png"));
@@ -132,6 +196,7 @@ pub fn simulate_to_folder(
         frames: sequence.frame_count as u64,
         map_points: sequence.map.len(),
         poses: sequence.ts_us.len(),
+        resumed_at_us,
     })
 }
 
@@ -150,7 +215,7 @@ mod tests {
     fn a_folder_gets_every_file_and_a_stopped_run_none_under_its_final_name() {
         let dir = tempfile::tempdir().unwrap();
         let scene = preset("indoor", 1).unwrap();
-        let out = simulate_to_folder(dir.path(), "seq", &scene, &tiny(), &mut |_| ControlFlow::Continue(())).unwrap();
+        let out = simulate_to_folder(dir.path(), "seq", &scene, &tiny(), Duration::MAX, &mut |_| ControlFlow::Continue(())).unwrap();
         for path in [&out.paths.data, &out.paths.pose_gt, &out.paths.global_map] {
             assert!(path.is_file(), "{}", path.display());
         }
@@ -159,7 +224,7 @@ mod tests {
 
         let stopped = tempfile::tempdir().unwrap();
         let mut calls = 0;
-        let err = simulate_to_folder(stopped.path(), "seq", &scene, &tiny(), &mut |_| {
+        let err = simulate_to_folder(stopped.path(), "seq", &scene, &tiny(), Duration::MAX, &mut |_| {
             calls += 1;
             if calls > 2 { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
         })
@@ -167,6 +232,65 @@ mod tests {
         assert!(matches!(err, FolderError::Stopped), "{err}");
         let names: Vec<String> = std::fs::read_dir(stopped.path()).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
         assert!(!names.iter().any(|n| n.ends_with("_data.h5") || n.ends_with("_pose_gt.h5") || n.ends_with("_global.pcd")), "{names:?}");
-        assert!(matches!(simulate_to_folder(stopped.path(), "a/b", &scene, &tiny(), &mut |_| ControlFlow::Continue(())), Err(FolderError::Name(_))));
+        assert!(matches!(simulate_to_folder(stopped.path(), "a/b", &scene, &tiny(), Duration::MAX, &mut |_| ControlFlow::Continue(())), Err(FolderError::Name(_))));
+    }
+
+    /// Everything a reader sees of a sequence: the event columns and `ms_map_idx`, and the bytes
+    /// of the pose file and the map.
+    fn contents(paths: &M3edPaths) -> (Vec<u16>, Vec<u16>, Vec<i64>, Vec<i8>, Vec<u64>, Vec<u8>, Vec<u8>) {
+        let f = lear_h5::H5File::open(&paths.data).unwrap();
+        let column = "/prophesee/left";
+        (
+            f.read_1d(&format!("{column}/x")).unwrap(),
+            f.read_1d(&format!("{column}/y")).unwrap(),
+            f.read_1d(&format!("{column}/t")).unwrap(),
+            f.read_1d(&format!("{column}/p")).unwrap(),
+            f.read_1d(&format!("{column}/ms_map_idx")).unwrap(),
+            std::fs::read(&paths.pose_gt).unwrap(),
+            std::fs::read(&paths.global_map).unwrap(),
+        )
+    }
+
+    #[test]
+    fn a_stopped_run_goes_on_from_its_checkpoint_to_the_files_of_an_uninterrupted_one() {
+        let scene = preset("indoor", 2).unwrap();
+        let config = SimConfig { seed: 2, esim: crate::EsimConfig::default().with_noise(), ..tiny() };
+        let whole = tempfile::tempdir().unwrap();
+        let uninterrupted = simulate_to_folder(whole.path(), "seq", &scene, &config, Duration::MAX, &mut |_| ControlFlow::Continue(())).unwrap();
+        assert!(uninterrupted.resumed_at_us.is_none() && !checkpoint_path(whole.path(), "seq").exists());
+
+        // Stopped twice, at different points, with a checkpoint after every frame; then finished.
+        let dir = tempfile::tempdir().unwrap();
+        let mut resumed = Vec::new();
+        for stop_after in [3, 9, usize::MAX] {
+            let mut calls = 0;
+            let run = simulate_to_folder(dir.path(), "seq", &scene, &config, Duration::ZERO, &mut |_| {
+                calls += 1;
+                if calls > stop_after { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
+            });
+            match run {
+                Err(FolderError::Stopped) => assert!(checkpoint_path(dir.path(), "seq").is_file()),
+                Ok(out) => {
+                    resumed.push(out.resumed_at_us);
+                    assert_eq!(contents(&out.paths), contents(&uninterrupted.paths));
+                    assert_eq!((out.events, out.frames), (uninterrupted.events, uninterrupted.frames));
+                }
+                Err(e) => panic!("{e}"),
+            }
+        }
+        assert!(matches!(resumed.as_slice(), [Some(t)] if *t > 0), "{resumed:?}");
+        assert!(!checkpoint_path(dir.path(), "seq").exists());
+
+        // A checkpoint of other settings is not gone on from: the run starts afresh.
+        let other = tempfile::tempdir().unwrap();
+        let mut calls = 0;
+        let stopped = simulate_to_folder(other.path(), "seq", &scene, &SimConfig { seed: 3, ..config.clone() }, Duration::ZERO, &mut |_| {
+            calls += 1;
+            if calls > 3 { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
+        });
+        assert!(matches!(stopped, Err(FolderError::Stopped)));
+        let fresh = simulate_to_folder(other.path(), "seq", &scene, &config, Duration::MAX, &mut |_| ControlFlow::Continue(())).unwrap();
+        assert!(fresh.resumed_at_us.is_none());
+        assert_eq!(contents(&fresh.paths), contents(&uninterrupted.paths));
     }
 }

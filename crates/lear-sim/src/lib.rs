@@ -44,6 +44,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod checkpoint;
 pub mod esim;
 pub mod folder;
 pub mod intersect;
@@ -59,15 +60,16 @@ pub mod texture;
 pub mod trajectory;
 
 pub use folder::{FolderError, FolderOutput, simulate_to_folder};
-pub use esim::{Esim, EsimConfig, SimEvent, log_frame};
+pub use checkpoint::{CheckpointError, SimCheckpoint, checkpoint_path};
+pub use esim::{Esim, EsimConfig, EsimState, SimEvent, log_frame};
 pub use intersect::{Hit, World};
-pub use m3ed_writer::{M3edPaths, M3edWriter, WriteError};
+pub use m3ed_writer::{M3edPaths, M3edWriter, WriteError, WriterState};
 pub use lidar::{GlobalMap, LidarConfig, LidarPoint, VoxelMap, voxel_downsample};
 pub use presets::{PRESETS, preset};
 pub use preview::preview_image;
 pub use render::{Frame, RenderOptions, Renderer};
 pub use rig::Rig;
-pub use sequence::{EventSink, Preview, SamplingConfig, Sequence, SimConfig, SimError, simulate};
+pub use sequence::{EventLoopState, EventSink, Preview, SamplingConfig, Sequence, SimConfig, SimError, simulate, simulate_from};
 pub use scene::{Light, Primitive, Region, Scene, SceneError};
 pub use texture::Texture;
 pub use trajectory::{Profile, Trajectory, gt_times_us};

@@ -75,6 +75,18 @@ fn matrix(pose: &Isometry3<f64>) -> Vec<f64> {
     (0..4).flat_map(|r| (0..4).map(move |c| m[(r, c)])).collect()
 }
 
+/// What an [`M3edWriter`] has on disk at a checkpoint ([`M3edWriter::checkpoint`]); with it
+/// [`M3edWriter::resume`] goes on after a kill.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct WriterState {
+    /// Events in the file's columns.
+    pub events: u64,
+    /// Time of the last of them, µs (`i64::MIN` before the first).
+    pub last_t_us: i64,
+    /// `ms_map_idx` so far.
+    pub ms_map_idx: Vec<u64>,
+}
+
 /// The streaming writer of `<seq>_data.h5`; it is the simulator's [`EventSink`].
 pub struct M3edWriter {
     paths: M3edPaths,
@@ -124,6 +136,54 @@ impl M3edWriter {
             last_t_us: i64::MIN,
             ms_map_idx: Vec::new(),
         })
+    }
+
+    /// Reopens the `<seq>_data.h5` part file a stopped or killed run left in `dir` and goes on
+    /// after the `state.events` events its checkpoint recorded (later ones are cut off). Errors
+    /// when the part file is missing, unreadable or holds fewer events, or its last kept event
+    /// is not at `state.last_t_us`: then the run must start over.
+    pub fn resume(dir: &Path, seq: &str, description: &str, state: &WriterState) -> Result<M3edWriter, WriteError> {
+        let paths = M3edPaths::new(dir, seq);
+        let data = H5File::open_rw(temp_path(&paths.data))?;
+        let rows = usize::try_from(state.events).unwrap_or(usize::MAX);
+        let x = data.resume_appendable::<u16>("/prophesee/left/x", &[], rows)?;
+        let y = data.resume_appendable::<u16>("/prophesee/left/y", &[], rows)?;
+        let t = data.resume_appendable::<i64>("/prophesee/left/t", &[], rows)?;
+        let p = data.resume_appendable::<i8>("/prophesee/left/p", &[], rows)?;
+        if rows > 0 {
+            let last = data.read_slice_1d::<i64>("/prophesee/left/t", rows - 1, rows)?;
+            if last.first() != Some(&state.last_t_us) {
+                return Err(WriteError::Io {
+                    action: "resume",
+                    path: temp_path(&paths.data),
+                    source: std::io::Error::other(format!("event {} is at {:?} µs, the checkpoint says {} µs", rows - 1, last.first(), state.last_t_us)),
+                });
+            }
+        }
+        Ok(M3edWriter {
+            paths,
+            description: description.into(),
+            data,
+            x,
+            y,
+            t,
+            p,
+            buf_x: Vec::new(),
+            buf_y: Vec::new(),
+            buf_t: Vec::new(),
+            buf_p: Vec::new(),
+            count: state.events,
+            last_t_us: state.last_t_us,
+            ms_map_idx: state.ms_map_idx.clone(),
+        })
+    }
+
+    /// Writes every buffered event and flushes the file, so that all events pushed so far are
+    /// on disk, and returns what [`M3edWriter::resume`] needs to go on from here.
+    pub fn checkpoint(&mut self) -> Result<WriterState, WriteError> {
+        self.flush_events()?;
+        self.data.flush()?;
+        Ok(WriterState { events: self.count, last_t_us: self.last_t_us, ms_map_idx: self.ms_map_idx.clone() })
     }
 
     /// Events written so far.

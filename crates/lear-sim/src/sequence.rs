@@ -18,7 +18,7 @@ use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
-use crate::esim::{Esim, EsimConfig, SimEvent, log_frame};
+use crate::esim::{Esim, EsimConfig, EsimState, SimEvent, log_frame};
 use crate::intersect::World;
 use crate::lidar::{GlobalMap, LidarConfig, LidarPoint, sweep, to_frame};
 use crate::render::{Frame, RenderOptions, Renderer};
@@ -99,12 +99,49 @@ pub enum SimError {
     Scene(#[from] crate::scene::SceneError),
     #[error("writing the events failed")]
     Sink(#[source] Box<dyn std::error::Error + Send + Sync>),
+    #[error("cannot resume: {0}")]
+    Resume(String),
 }
 
 /// Receives the events of each frame interval, in order.
 pub trait EventSink {
     /// Takes one sorted batch; batches come in time order.
     fn push(&mut self, events: &[SimEvent]) -> Result<(), Box<dyn std::error::Error + Send + Sync>>;
+
+    /// Asked after every frame (simulated time `t_us`): whether to take a checkpoint now.
+    /// The default never does.
+    fn checkpoint_due(&mut self, _t_us: i64) -> bool {
+        false
+    }
+
+    /// Keeps `state` (every event pushed so far must then be kept too): a later
+    /// [`simulate_from`] with it continues the run exactly. Called when
+    /// [`EventSink::checkpoint_due`] said so.
+    fn checkpoint(&mut self, _state: &EventLoopState) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+        Ok(())
+    }
+}
+
+/// Where the event loop of a simulation stands after a frame: with the scene and the settings,
+/// what a run needs to go on exactly as an uninterrupted one would ([`simulate_from`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct EventLoopState {
+    /// Time of the last rendered frame, µs.
+    pub t_us: i64,
+    /// The adaptive sampler's next step, µs.
+    pub dt_us: f64,
+    /// Events handed to the sink so far.
+    pub event_count: u64,
+    /// Frames rendered so far.
+    pub frame_count: u64,
+    /// `ts_event_index` of the ground-truth times passed so far.
+    pub ts_event_index: Vec<u64>,
+    /// The preview's ON counts so far (one per pixel).
+    pub on_counts: Vec<u16>,
+    /// The preview's OFF counts so far (one per pixel).
+    pub off_counts: Vec<u16>,
+    /// The ESIM memory.
+    pub esim: EsimState,
 }
 
 /// A picture for people: a frame, the events of the 100 ms before it, counted per pixel.
@@ -179,6 +216,19 @@ impl SimConfig {
 /// Simulates `scene` under `config`; events go to `sink`, `progress(fraction)` is called as the
 /// work advances. Deterministic for `config.seed`.
 pub fn simulate(scene: &Scene, config: &SimConfig, sink: &mut dyn EventSink, progress: &mut dyn FnMut(f64)) -> Result<Sequence, SimError> {
+    simulate_from(scene, config, None, sink, progress)
+}
+
+/// [`simulate`], continued from `resume` when given: a state the sink was handed by
+/// [`EventSink::checkpoint`] in a run of the same scene and settings. The sink receives only
+/// the events after that state, and the result equals an uninterrupted run's.
+pub fn simulate_from(
+    scene: &Scene,
+    config: &SimConfig,
+    resume: Option<EventLoopState>,
+    sink: &mut dyn EventSink,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Sequence, SimError> {
     config.validate()?;
     scene.validate(std::path::Path::new(&format!("<scene {}>", scene.name)))?;
     let world = World::new(scene);
@@ -206,12 +256,30 @@ pub fn simulate(scene: &Scene, config: &SimConfig, sink: &mut dyn EventSink, pro
     let pixels = config.width * config.height;
     let (mut on_counts, mut off_counts) = (vec![0u16; pixels], vec![0u16; pixels]);
 
-    let first = render_at(0);
-    let mut prev_log = log_frame(&first.intensity, config.esim.log_eps);
-    esim.step(&prev_log, 0);
-    frame_count += 1;
-    let mut t_us = 0i64;
-    let mut dt_us = dt_min_us;
+    let (mut prev_log, mut t_us, mut dt_us) = match resume {
+        None => {
+            let first = render_at(0);
+            let log = log_frame(&first.intensity, config.esim.log_eps);
+            esim.step(&log, 0);
+            frame_count += 1;
+            (log, 0i64, dt_min_us)
+        }
+        Some(state) => {
+            let passed = state.ts_event_index.len();
+            if state.on_counts.len() != pixels || state.off_counts.len() != pixels || passed > ts_us.len() || !(0..=duration_us).contains(&state.t_us) {
+                return Err(SimError::Resume(format!("the checkpoint at {} µs does not fit a {} s, {}×{} px run", state.t_us, config.seconds, config.width, config.height)));
+            }
+            esim.restore(state.esim).map_err(SimError::Resume)?;
+            ts_event_index = state.ts_event_index;
+            pending_ts.by_ref().take(passed).for_each(drop);
+            (event_count, frame_count) = (state.event_count, state.frame_count);
+            (on_counts, off_counts) = (state.on_counts, state.off_counts);
+            if state.t_us >= preview_t {
+                preview = Some(Preview { t_us: preview_t, frame: render_at(preview_t), on_counts: Vec::new(), off_counts: Vec::new() });
+            }
+            (esim.last_log().to_vec(), state.t_us, state.dt_us)
+        }
+    };
     while t_us < duration_us {
         let mut t_next = (t_us + dt_us.round().max(1.0) as i64).min(duration_us);
         // Land exactly on the preview time so its frame is rendered there.
@@ -247,6 +315,19 @@ pub fn simulate(scene: &Scene, config: &SimConfig, sink: &mut dyn EventSink, pro
         dt_us = if rate > 0.0 { (config.sampling.lambda * c_min / rate).clamp(dt_min_us, dt_max_us) } else { dt_max_us };
         prev_log = log;
         t_us = t_next;
+        if sink.checkpoint_due(t_us) {
+            let state = EventLoopState {
+                t_us,
+                dt_us,
+                event_count,
+                frame_count,
+                ts_event_index: ts_event_index.clone(),
+                on_counts: on_counts.clone(),
+                off_counts: off_counts.clone(),
+                esim: esim.state(),
+            };
+            sink.checkpoint(&state).map_err(SimError::Sink)?;
+        }
         progress(0.8 * t_us as f64 / duration_us as f64);
     }
     ts_event_index.extend(pending_ts.map(|_| event_count));
