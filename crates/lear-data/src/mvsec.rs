@@ -389,7 +389,7 @@ impl MvsecFrames {
     pub fn window_events(&self, n: usize) -> Result<(Range<usize>, Events)> {
         let t_cur = self.rel_us(self.odometry_ts[n]);
         let w = self.options.window_us;
-        let lo = self.first_at_or_after(t_cur - w, n)?.saturating_sub(1);
+        let lo = self.first_at_or_after(t_cur.saturating_sub(w), n)?.saturating_sub(1);
         let hi = (self.first_at_or_after(t_cur, n)? + 1).min(self.event_count);
         let rows: Vec<f64> = self.events.read_rows_2d(EVENTS, lo, hi)?;
         let t: Vec<i64> = rows.chunks_exact(4).map(|r| self.rel_us(r[2])).collect();

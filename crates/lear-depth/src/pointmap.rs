@@ -314,6 +314,9 @@ pub fn read_pcd(path: &Path) -> Result<PointMap, PointMapError> {
         })
     };
     let xyz = [find("x")?, find("y")?, find("z")?];
+    if let Some(&k) = xyz.iter().find(|&&k| counts[k] == 0) {
+        return Err(format_err(path, format!("header: field `{}` has COUNT 0; a coordinate needs one value", fields[k])));
+    }
     let body = &bytes[data_start..];
     // No allocation sized by the header alone: at most one point per byte that could hold one.
     let mut map = PointMap {

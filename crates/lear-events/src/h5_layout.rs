@@ -143,6 +143,14 @@ impl H5EventReader {
         } else {
             0
         };
+        // Every time handed out is within ±2^59 µs (the filters' range), so a larger offset is
+        // wrong whatever the events hold; refusing it here keeps the arithmetic below exact.
+        if t_offset_us.unsigned_abs() > crate::pixel_state::MAX_ABS_T_US as u64 {
+            return Err(EventsError::Format {
+                path: path.to_path_buf(),
+                detail: format!("dataset `/t_offset` is {t_offset_us} µs, beyond ±2^59 µs"),
+            });
+        }
         let ms_name = layout.ms_index();
         let ms_index = if file.exists(&ms_name) {
             Some(file.read_1d::<u64>(&ms_name)?)
@@ -319,13 +327,13 @@ impl H5EventReader {
         let v = self
             .file
             .read_slice_1d::<i64>(&format!("{}/t", self.prefix), i, i + 1)?;
-        Ok(v.first().copied().unwrap_or(i64::MAX) + self.t_offset_us)
+        Ok(v.first().copied().unwrap_or(i64::MAX).saturating_add(self.t_offset_us))
     }
 
     /// `bisect_left` on the file's timestamps: the first index with `t ≥ t_us` (absolute µs),
     /// narrowed by the millisecond index when there is one, then by single-element reads.
     pub fn first_at_or_after(&self, t_us: i64) -> Result<usize, EventsError> {
-        let file_t = t_us - self.t_offset_us;
+        let file_t = t_us.saturating_sub(self.t_offset_us);
         let (mut lo, mut hi) = match &self.ms_index {
             Some(ms) => {
                 let r = window::by_ms_index(ms, self.len, file_t, file_t.saturating_add(1));

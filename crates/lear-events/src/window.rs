@@ -43,7 +43,8 @@ pub fn by_ms_index(ms_idx: &[u64], n_events: usize, t0_us: i64, t1_us: i64) -> R
 /// nearer (ties go to the later one, the first event `≥ value`).
 fn nearest(t: &[i64], value: i64) -> usize {
     let i = t.partition_point(|&v| v < value);
-    if i > 0 && (i == t.len() || value - t[i - 1] < t[i] - value) {
+    // In i128: corrupt timestamps near the ends of i64 must not overflow the distances.
+    if i > 0 && (i == t.len() || i128::from(value) - i128::from(t[i - 1]) < i128::from(t[i]) - i128::from(value)) {
         i - 1
     } else {
         i
@@ -56,7 +57,7 @@ fn nearest(t: &[i64], value: i64) -> usize {
 /// `bisect_left(t_cur) − 1`, dropping the last event before `t_cur`; without it the end is
 /// `bisect_left(t_cur)`, i.e. all events with `t < t_cur`.
 pub fn official(t: &[i64], t_cur_us: i64, window_us: i64, idx_cur_quirk: bool) -> Range<usize> {
-    let start = nearest(t, t_cur_us - window_us);
+    let start = nearest(t, t_cur_us.saturating_sub(window_us));
     let before = t.partition_point(|&v| v < t_cur_us);
     let end = if idx_cur_quirk {
         before.saturating_sub(1)
