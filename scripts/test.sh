@@ -36,4 +36,8 @@ cp crates/lear-py/lear.pyi "$module/lear.pyi"
 PYTHONPATH="$module" LEAR_BIN="$target/debug/lear" \
     "$venv/bin/python" -m pytest -q -p no:cacheprovider crates/lear-py/tests
 rm -rf "$target/sdist"
-"$venv/bin/maturin" sdist --manifest-path crates/lear-py/Cargo.toml --out "$target/sdist" 2>&1 | tail -n 1
+if ! "$venv/bin/maturin" sdist --manifest-path crates/lear-py/Cargo.toml --out "$target/sdist" > "$target/sdist.log" 2>&1; then
+    cat "$target/sdist.log" >&2
+    exit 1
+fi
+tail -n 1 "$target/sdist.log"

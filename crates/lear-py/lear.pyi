@@ -138,9 +138,12 @@ def simulate(
     name: Optional[str] = None,
     config: Optional[Path] = None,
     checkpoint_every_s: float = 30.0,
+    right_baseline_m: Optional[float] = None,
 ) -> dict:
-    """A synthetic sequence in the M3ED layout (``lear simulate``); the paths and counts. A run
-    stopped by Ctrl-C goes on from its checkpoint when called again with the same arguments."""
+    """A synthetic sequence in the M3ED layout (``lear simulate``); the paths and counts, and
+    ``resumed_at_s`` (the simulated time it went on from, or None) and ``discarded_checkpoint``
+    (why a checkpoint found was not used, or None). A run stopped by Ctrl-C goes on from its
+    checkpoint when called again with the same arguments."""
 
 class Localizer:
     """A trained LEAR or EVLoc network: ``model`` is "default", a model folder or file, or a

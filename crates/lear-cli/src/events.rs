@@ -303,7 +303,7 @@ fn run_frame(a: FrameArgs) -> anyhow::Result<()> {
         };
         let r = H5EventReader::open(&a.input, camera).context("opening the input events")?;
         let range = if a.exact_window {
-            r.window(a.at - a.window_us, a.at)?
+            r.window(a.at.saturating_sub(a.window_us), a.at)?
         } else {
             r.window_official(a.at, a.window_us, true)?
         };
@@ -314,7 +314,7 @@ fn run_frame(a: FrameArgs) -> anyhow::Result<()> {
         all.validate(a.width, a.height)
             .map_err(|p| anyhow::anyhow!("{}: {p}", a.input.display()))?;
         let range = if a.exact_window {
-            window::by_time(&all.t, a.at - a.window_us, a.at)
+            window::by_time(&all.t, a.at.saturating_sub(a.window_us), a.at)
         } else {
             window::official(&all.t, a.at, a.window_us, true)
         };
@@ -334,7 +334,7 @@ fn run_frame(a: FrameArgs) -> anyhow::Result<()> {
         (events, (width, height))
     };
     let (w, h) = (w as usize, h as usize);
-    let start = a.at - a.window_us;
+    let start = a.at.saturating_sub(a.window_us);
     let frame = match a.repr {
         Repr::Lear => time_surface::deblurred(events.as_ref(), w, h),
         Repr::Timesurface => time_surface::plain(events.as_ref(), w, h, start),

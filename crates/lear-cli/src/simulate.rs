@@ -36,6 +36,10 @@ pub struct SimulateArgs {
     /// Event-camera height, px [default: 720].
     #[arg(long)]
     height: Option<usize>,
+    /// A second, right event camera this many metres to the right of the left one (M3ED's
+    /// stereo layout, `/prophesee/right`) [default: 0, the left camera only].
+    #[arg(long)]
+    right_baseline_m: Option<f64>,
     /// Add shot (1 Hz) and leak (0.1 Hz) noise per pixel.
     #[arg(long)]
     noise: bool,
@@ -78,6 +82,9 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     if let Some(v) = args.height {
         config.height = v;
     }
+    if let Some(v) = args.right_baseline_m {
+        config.right_baseline_m = v;
+    }
     if args.noise {
         config.esim = config.esim.with_noise();
     }
@@ -93,12 +100,15 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     }
     bar.set_message(format!("{name}: {} s at {}×{}", config.seconds, config.width, config.height));
     let started = std::time::Instant::now();
-    let every = std::time::Duration::from_secs_f64(args.checkpoint_every_s);
+    let every = std::time::Duration::try_from_secs_f64(args.checkpoint_every_s).unwrap_or(std::time::Duration::MAX);
     let written = simulate_to_folder(&args.out, &name, &scene, &config, every, &mut |f| {
         bar.set_position((f * 1000.0) as u64);
         std::ops::ControlFlow::Continue(())
     })?;
     bar.finish_and_clear();
+    if let Some(why) = &written.discarded_checkpoint {
+        tracing::warn!("started afresh: the checkpoint {why}");
+    }
     if let Some(t_us) = written.resumed_at_us {
         tracing::info!("went on from the checkpoint at {:.3} s of simulated time", t_us as f64 * 1e-6);
     }

@@ -357,3 +357,52 @@ fn local_map_around_an_initial_pose_crops_in_the_initial_lidar_frame() {
     }
     assert_ne!(around.len(), frames.local_map(n).len());
 }
+
+/// M3ED's right camera end to end, on a stereo sequence from the simulator: its frames see the
+/// map through `T_to_prophesee_left` (each right-camera point is a left-camera point moved by
+/// the baseline), its event frames are its own, `prepare --camera right` packs them, and a
+/// dataset with `right_camera = true` trains on both cameras' frames at the left training poses.
+#[test]
+fn the_right_camera_reads_prepares_and_trains_end_to_end() {
+    let dir = tempfile::tempdir().unwrap();
+    let baseline = 0.12;
+    let scene = preset("indoor", 7).expect("preset");
+    let mut writer = M3edWriter::create(dir.path(), SEQ, "lear-data stereo test").unwrap().with_right_camera().unwrap();
+    let seq = simulate(&scene, &SimConfig { right_baseline_m: baseline, ..config() }, &mut writer, &mut |_| {}).unwrap();
+    writer.finish(&seq).unwrap();
+    let files = M3edFiles::in_dir(dir.path()).unwrap();
+
+    let open = |camera| M3edFrames::new(M3edSequence::open(files.clone(), camera).unwrap(), MapRange::Indoor, EventFrameOptions::default());
+    let (left, right) = (open(Camera::Left), open(Camera::Right));
+    let (fl, _) = left.frame(3).unwrap();
+    let (fr, stats) = right.frame(3).unwrap();
+    assert!(stats.filtered_events > 0, "{stats:?}");
+    assert_ne!(fl.event_frame.data, fr.event_frame.data, "the right camera's events are the left camera's");
+    assert_eq!((fr.camera_side, fr.t_us), (Camera::Right, fl.t_us), "a frame's time is the left camera's");
+    // X_right = X_left − (b, 0, 0): every right-camera point, moved back, is a left-camera point
+    // (up to the crop's boundary, which the shift moves).
+    let key = |x: f32, y: f32, z: f32| [(x * 1e3).round() as i64, (y * 1e3).round() as i64, (z * 1e3).round() as i64];
+    let in_left: std::collections::HashSet<_> = fl.points.iter().map(|p| key(p.x, p.y, p.z)).collect();
+    let matched = fr.points.iter().filter(|p| in_left.contains(&key(p.x + baseline as f32, p.y, p.z))).count();
+    assert!(matched as f64 > 0.95 * fr.points.len() as f64 && fr.points.len() > 100, "{matched} of {} right points are shifted left points", fr.points.len());
+
+    let out = tempfile::tempdir().unwrap();
+    for camera in [Camera::Left, Camera::Right] {
+        prepare_m3ed(&files, out.path(), &PrepareOptions { camera, ..opts() }, &|_, _| {}).unwrap();
+    }
+    let description = |right_camera| DatasetDescription {
+        name: "t".into(),
+        val_fraction: 0.0,
+        sequences: vec![SequenceEntry { name: SEQ.into(), split: SequenceSplit::Temporal, margins: [0, 2], right_camera }],
+    };
+    let mono = Dataset::open(out.path(), description(false)).unwrap();
+    let stereo = Dataset::open(out.path(), description(true)).unwrap();
+    assert_eq!(stereo.train.len(), 2 * mono.train.len());
+    assert_eq!((stereo.val.len(), stereo.test.len()), (mono.val.len(), mono.test.len()), "right-camera frames are for training only");
+    let right_rows: Vec<_> = stereo.train.iter().filter(|r| stereo.sequences[r.sequence].meta.camera == Camera::Right).collect();
+    assert_eq!(right_rows.len(), mono.train.len());
+    let frame = stereo.sequences[right_rows[0].sequence].frame(right_rows[0].row).unwrap();
+    let crop = CropWindow::centre_test(frame.camera.width, frame.camera.height, 80, 64).unwrap();
+    let sample = build_sample(&frame, &Perturbation { tx: 0.05, ..Perturbation::IDENTITY }, crop, &sample_opts(), Targets::Training).unwrap();
+    assert!(sample.gt.is_some_and(|gt| gt.flow_owners > 0));
+}

@@ -370,7 +370,7 @@ impl H5EventReader {
         idx_cur_quirk: bool,
     ) -> Result<Range<usize>, EventsError> {
         let lo = self
-            .first_at_or_after(t_cur_us - window_us)?
+            .first_at_or_after(t_cur_us.saturating_sub(window_us))?
             .saturating_sub(1);
         let hi = (self.first_at_or_after(t_cur_us)? + 1).min(self.len);
         let t = self.read(lo..hi)?.t;

@@ -196,6 +196,9 @@ pub fn work(target: &Target, root: &Path, seed: u64, from: u64, to: u64, limit: 
         }));
     }
     for index in from..to {
+        // Recorded before the input is made too: a crash inside the HDF5 writer of a
+        // structural input is this input's, not the previous one's.
+        write_state(&state_file, &State { next: index, ops: "(making the input)".into(), tally: tally.clone() })?;
         let (bytes, mutation, structural) = inputs.write(index, &work.join(&rel))?;
         let ops = mutation.ops.join(" ");
         tally.structural += u64::from(structural);
@@ -227,8 +230,7 @@ pub fn work(target: &Target, root: &Path, seed: u64, from: u64, to: u64, limit: 
 /// (`exe worker …`), a new one after each crash or hang; `progress` sees the tally after each
 /// worker. Returns the tally.
 pub fn run_target(exe: &Path, target: &Target, root: &Path, seed: u64, inputs: u64, limit: Duration, progress: &mut dyn FnMut(&Tally)) -> anyhow::Result<Tally> {
-    let (seed_dir, rel) = self::seed(target, root)?;
-    let source = Inputs::new(target, &seed_dir.join(&rel), seed)?;
+    let (_, rel) = self::seed(target, root)?;
     std::fs::create_dir_all(root.join("work"))?;
     let state_file = state_path(root, target);
     write_state(&state_file, &State::default())?;
@@ -248,10 +250,9 @@ pub fn run_target(exe: &Path, target: &Target, root: &Path, seed: u64, inputs: u
         } else {
             // The worker died on input `state.next`: a hang (the watchdog's exit) or a crash.
             let index = state.next;
-            let scratch = root.join("work").join(format!("{}.crashed", target.name));
-            // (The worker counted it as structural, if it was, before reading it.)
-            let (bytes, _, _) = source.write(index, &scratch)?;
-            let _ = std::fs::remove_file(&scratch);
+            // The input as the worker left it on disk (made again here, a structural input
+            // could crash this process too).
+            let bytes = std::fs::read(root.join("work").join(target.name).join(&rel)).unwrap_or_default();
             let marker = hang_marker(root, target);
             let kind = if status.code() == Some(HANG_EXIT) || marker.exists() { "hang" } else { "crash" };
             let _ = std::fs::remove_file(&marker);

@@ -14,9 +14,9 @@ pub struct Mutation {
 }
 
 /// Hostile replacements of a number in a text file.
-const TOKENS: [&str; 16] = [
+const TOKENS: [&str; 17] = [
     "nan", "NaN", "inf", "-inf", "-1", "0", "1e308", "-1e308", "4294967296", "18446744073709551616", "99999999999999999999999", "", "abc",
-    "1e-320", "0x10", "-0",
+    "1e-320", "0x10", "-0", "-9223372036854775808",
 ];
 
 /// The mutated bytes of input `index` of a campaign seeded `seed`, from `original`; `text`

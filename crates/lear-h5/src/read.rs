@@ -84,7 +84,7 @@ impl H5File {
     /// dereferences a null name when a (corrupt) pipeline names a compressor that does not
     /// exist, a segmentation fault inside the read. Its pipeline parser refuses such a code,
     /// so a pipeline it cannot parse is an error here, before any chunk is decoded.
-    fn readable_dataset(&self, object: &str) -> Result<hdf5::Dataset> {
+    pub(crate) fn readable_dataset(&self, object: &str) -> Result<hdf5::Dataset> {
         let ds = self.dataset(object)?;
         let pipeline = ds.dcpl().and_then(|p| p.get_filters());
         if let Err(e) = pipeline {

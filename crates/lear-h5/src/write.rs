@@ -287,7 +287,8 @@ impl H5File {
         row_shape: &[usize],
         rows: usize,
     ) -> Result<Appender<T>> {
-        let ds = self.dataset(object)?;
+        // Its filter pipeline is checked like a read's: cutting it back decodes the edge chunk.
+        let ds = self.readable_dataset(object)?;
         let found = ds
             .dtype()
             .and_then(|dt| dt.to_descriptor())

@@ -14,15 +14,17 @@ use crate::error::{Interrupt, lear_err, value_err};
 /// `preset` scene ("indoor", "corridor", "outdoor", "forest", varied by `seed`) or a scene
 /// TOML file `scene`, for `seconds` of an event camera of `width × height` px (defaults: the
 /// simulator's, or those of the settings file `config`), `noise` adds the sensor's noise
-/// events. Writes `<name>_data.h5`, `<name>_pose_gt.h5`, `<name>_global.pcd` (M3ED layout),
+/// events, `right_baseline_m` adds a right event camera that many metres to the right (M3ED's
+/// stereo layout). Writes `<name>_data.h5`, `<name>_pose_gt.h5`, `<name>_global.pcd` (M3ED layout),
 /// the scene, the resolved settings and a preview PNG, each atomically; `name` defaults to
 /// `sim_<scene>_<seed>`. Runs without the GIL; Ctrl-C stops it (KeyboardInterrupt) and leaves
 /// none of the sequence's files (events, poses, map, preview) under a final name, but a
 /// checkpoint (also saved every `checkpoint_every_s` seconds of wall time) from which the same
-/// call goes on. Returns a dict of the paths and counts, and `resumed_at_s`, the simulated time
-/// of the checkpoint it went on from (None: it started afresh).
+/// call goes on. Returns a dict of the paths and counts, `resumed_at_s` (the simulated time of
+/// the checkpoint it went on from, None when it started afresh) and `discarded_checkpoint`
+/// (why a checkpoint it found was not used, or None).
 #[pyfunction]
-#[pyo3(signature = (out, preset="indoor", seconds=None, seed=None, width=None, height=None, noise=false, scene=None, name=None, config=None, checkpoint_every_s=30.0))]
+#[pyo3(signature = (out, preset="indoor", seconds=None, seed=None, width=None, height=None, noise=false, scene=None, name=None, config=None, checkpoint_every_s=30.0, right_baseline_m=None))]
 #[allow(clippy::too_many_arguments)] // the flags of `lear simulate`
 pub fn simulate<'py>(
     py: Python<'py>,
@@ -37,11 +39,12 @@ pub fn simulate<'py>(
     name: Option<String>,
     config: Option<PathBuf>,
     checkpoint_every_s: f64,
+    right_baseline_m: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     if !(checkpoint_every_s.is_finite() && checkpoint_every_s >= 0.0) {
         return Err(value_err(format!("checkpoint_every_s = {checkpoint_every_s} is not a duration in seconds (≥ 0)")));
     }
-    let every = std::time::Duration::from_secs_f64(checkpoint_every_s);
+    let every = std::time::Duration::try_from_secs_f64(checkpoint_every_s).unwrap_or(std::time::Duration::MAX);
     let mut settings = match &config {
         Some(path) => {
             let text = std::fs::read_to_string(path).map_err(|e| lear_err(FolderError::Io { path: path.clone(), source: e }))?;
@@ -60,6 +63,9 @@ pub fn simulate<'py>(
     }
     if let Some(v) = height {
         settings.height = v;
+    }
+    if let Some(v) = right_baseline_m {
+        settings.right_baseline_m = v;
     }
     if noise {
         settings.esim = settings.esim.with_noise();
@@ -87,6 +93,7 @@ pub fn simulate<'py>(
     dict.set_item("map_points", written.map_points)?;
     dict.set_item("poses", written.poses)?;
     dict.set_item("resumed_at_s", written.resumed_at_us.map(|t| t as f64 * 1e-6))?;
+    dict.set_item("discarded_checkpoint", &written.discarded_checkpoint)?;
     Ok(dict)
 }
 

@@ -38,6 +38,8 @@ pub struct FolderOutput {
     pub poses: usize,
     /// Simulated time, µs, of the checkpoint this run went on from (`None`: it started afresh).
     pub resumed_at_us: Option<i64>,
+    /// A checkpoint that was found but not gone on from, and why (the run started afresh).
+    pub discarded_checkpoint: Option<String>,
 }
 
 /// Why [`simulate_to_folder`] wrote no sequence. Files of a stopped or failed run are left
@@ -83,6 +85,10 @@ impl EventSink for CheckpointingSink<'_> {
         self.writer.push(events)
     }
 
+    fn push_right(&mut self, events: &[SimEvent]) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+        self.writer.push_right(events)
+    }
+
     fn checkpoint_due(&mut self, _t_us: i64) -> bool {
         self.stop.get() || self.last.elapsed() >= self.every
     }
@@ -98,21 +104,59 @@ impl EventSink for CheckpointingSink<'_> {
     }
 }
 
-/// The writer and loop state to go on from, when `file` is a checkpoint of `settings` whose
-/// data part is intact; `None` (and the checkpoint removed) otherwise.
-fn resume_point(out: &Path, name: &str, description: &str, file: &Path, settings: &str) -> Option<(M3edWriter, EventLoopState)> {
-    if !file.exists() {
-        return None;
+/// An error and its causes, `: `-separated.
+fn chain(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        text.push_str(&format!(": {c}"));
+        cause = c.source();
     }
-    let resumed = SimCheckpoint::load(file).ok().filter(|c| c.settings == settings).and_then(|c| {
-        let writer = M3edWriter::resume(out, name, description, &c.writer).ok()?;
-        Some((writer, c.event_loop))
+    text
+}
+
+/// Whether a checkpoint's state fits a run of `config` (its per-pixel arrays, counters and
+/// cameras): what the settings fingerprint cannot promise for a damaged file.
+fn fits(c: &SimCheckpoint, config: &SimConfig) -> Result<(), String> {
+    let (state, pixels) = (&c.event_loop, config.width * config.height);
+    let duration_us = (config.seconds * 1e6).round() as i64;
+    let per_pixel = |esim: &crate::EsimState| [esim.reference.len(), esim.last_log.len(), esim.last_event_us.len()].iter().all(|&n| n == pixels);
+    if state.on_counts.len() != pixels || state.off_counts.len() != pixels || !per_pixel(&state.esim) {
+        return Err(format!("its per-pixel arrays are not {}×{} px", config.width, config.height));
+    }
+    if !(0..=duration_us).contains(&state.t_us) {
+        return Err(format!("its time {} µs is outside the {} s run", state.t_us, config.seconds));
+    }
+    if state.event_count != c.writer.left.events {
+        return Err(format!("its event loop counts {} events, its data file {}", state.event_count, c.writer.left.events));
+    }
+    match (&state.right_esim, &c.writer.right) {
+        (None, None) if config.right_baseline_m == 0.0 => Ok(()),
+        (Some(esim), Some(right)) if config.right_baseline_m > 0.0 && per_pixel(esim) && right.events == state.right_event_count => Ok(()),
+        _ => Err("its right camera does not match the settings' or its own data".into()),
+    }
+}
+
+/// The writer and loop state to go on from, when `file` is a checkpoint of `settings` that fits
+/// `config` and whose data part is intact; otherwise `Err` with the reason (`Ok(None)`: there is
+/// no checkpoint), and the checkpoint is removed.
+fn resume_point(out: &Path, name: &str, description: &str, file: &Path, settings: &str, config: &SimConfig) -> Result<Option<(M3edWriter, EventLoopState)>, String> {
+    if !file.exists() {
+        return Ok(None);
+    }
+    let resumed = SimCheckpoint::load(file).map_err(|e| chain(&e)).and_then(|c| {
+        if c.settings != settings {
+            return Err("it was made with other settings, another scene or another version".into());
+        }
+        fits(&c, config)?;
+        let writer = M3edWriter::resume(out, name, description, &c.writer).map_err(|e| chain(&e))?;
+        Ok((writer, c.event_loop))
     });
-    if resumed.is_none() {
+    if resumed.is_err() {
         // Starting over: a checkpoint left beside the new run's part would not describe it.
         let _ = std::fs::remove_file(file);
     }
-    resumed
+    resumed.map(Some)
 }
 
 /// Simulates `scene` under `config` into `out` (created if missing) as sequence `name`:
@@ -146,11 +190,19 @@ pub fn simulate_to_folder(
     lear_io::write_bytes(&scene_file, scene.to_toml().as_bytes()).map_err(io(&scene_file))?;
 
     let description = format!("lear-sim scene {} seed {}", scene.name, config.seed);
-    let fingerprint = format!("{settings}\n# scene\n{}\n# description\n{description}\n", scene.to_toml());
+    // The program's version too: a resume must not mix two simulators' events.
+    let version = env!("CARGO_PKG_VERSION");
+    let fingerprint = format!("# lear-sim {version}\n{settings}\n# scene\n{}\n# description\n{description}\n", scene.to_toml());
     let checkpoint_file = checkpoint_path(out, name);
-    let (mut writer, resume) = match resume_point(out, name, &description, &checkpoint_file, &fingerprint) {
+    let resume = resume_point(out, name, &description, &checkpoint_file, &fingerprint, config);
+    let discarded_checkpoint = resume.as_ref().err().map(|why| format!("{}: {why}", checkpoint_file.display()));
+    let (mut writer, resume) = match resume.ok().flatten() {
         Some((writer, state)) => (writer, Some(state)),
-        None => (M3edWriter::create(out, name, &description).map_err(FolderError::Write)?, None),
+        None => {
+            let writer = M3edWriter::create(out, name, &description).map_err(FolderError::Write)?;
+            let writer = if config.right_baseline_m > 0.0 { writer.with_right_camera().map_err(FolderError::Write)? } else { writer };
+            (writer, None)
+        }
     };
     let resumed_at_us = resume.as_ref().map(|state| state.t_us);
     let stop = Cell::new(false);
@@ -176,11 +228,13 @@ pub fn simulate_to_folder(
         Ok(_) if stop.get() => return Err(FolderError::Stopped),
         Ok(s) => s,
     };
-    let paths = writer.finish(&sequence).map_err(FolderError::Write)?;
+    // The checkpoint goes before the files are finished: a run killed while finishing them
+    // starts over rather than resuming into a part file that already holds more than columns.
     match std::fs::remove_file(&checkpoint_file) {
         Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(io(&checkpoint_file)(e)),
         _ => {}
     }
+    let paths = writer.finish(&sequence).map_err(FolderError::Write)?;
     let preview = match preview_image(&sequence) {
         Some(image) => {
             let png = out.join(format!("{name}_preview.png"));
@@ -197,6 +251,7 @@ pub fn simulate_to_folder(
         map_points: sequence.map.len(),
         poses: sequence.ts_us.len(),
         resumed_at_us,
+        discarded_checkpoint,
     })
 }
 
@@ -235,29 +290,33 @@ mod tests {
         assert!(matches!(simulate_to_folder(stopped.path(), "a/b", &scene, &tiny(), Duration::MAX, &mut |_| ControlFlow::Continue(())), Err(FolderError::Name(_))));
     }
 
-    /// Everything a reader sees of a sequence: the event columns and `ms_map_idx`, and the bytes
-    /// of the pose file and the map.
-    fn contents(paths: &M3edPaths) -> (Vec<u16>, Vec<u16>, Vec<i64>, Vec<i8>, Vec<u64>, Vec<u8>, Vec<u8>) {
+    /// Everything a reader sees of a sequence: each camera's event columns and `ms_map_idx`,
+    /// and the bytes of the pose file and the map.
+    fn contents(paths: &M3edPaths) -> Vec<String> {
         let f = lear_h5::H5File::open(&paths.data).unwrap();
-        let column = "/prophesee/left";
-        (
-            f.read_1d(&format!("{column}/x")).unwrap(),
-            f.read_1d(&format!("{column}/y")).unwrap(),
-            f.read_1d(&format!("{column}/t")).unwrap(),
-            f.read_1d(&format!("{column}/p")).unwrap(),
-            f.read_1d(&format!("{column}/ms_map_idx")).unwrap(),
-            std::fs::read(&paths.pose_gt).unwrap(),
-            std::fs::read(&paths.global_map).unwrap(),
-        )
+        let mut out = Vec::new();
+        for camera in ["left", "right"].into_iter().filter(|c| f.exists(&format!("/prophesee/{c}"))) {
+            let column = format!("/prophesee/{camera}");
+            out.push(format!("{camera} x {:?}", f.read_1d::<u16>(&format!("{column}/x")).unwrap()));
+            out.push(format!("{camera} y {:?}", f.read_1d::<u16>(&format!("{column}/y")).unwrap()));
+            out.push(format!("{camera} t {:?}", f.read_1d::<i64>(&format!("{column}/t")).unwrap()));
+            out.push(format!("{camera} p {:?}", f.read_1d::<i8>(&format!("{column}/p")).unwrap()));
+            out.push(format!("{camera} ms {:?}", f.read_1d::<u64>(&format!("{column}/ms_map_idx")).unwrap()));
+        }
+        out.push(format!("{:?}", std::fs::read(&paths.pose_gt).unwrap()));
+        out.push(format!("{:?}", std::fs::read(&paths.global_map).unwrap()));
+        out
     }
 
     #[test]
     fn a_stopped_run_goes_on_from_its_checkpoint_to_the_files_of_an_uninterrupted_one() {
         let scene = preset("indoor", 2).unwrap();
-        let config = SimConfig { seed: 2, esim: crate::EsimConfig::default().with_noise(), ..tiny() };
+        // Stereo, with noise: every piece of state a resume must restore.
+        let config = SimConfig { seed: 2, esim: crate::EsimConfig::default().with_noise(), right_baseline_m: 0.2, ..tiny() };
         let whole = tempfile::tempdir().unwrap();
         let uninterrupted = simulate_to_folder(whole.path(), "seq", &scene, &config, Duration::MAX, &mut |_| ControlFlow::Continue(())).unwrap();
         assert!(uninterrupted.resumed_at_us.is_none() && !checkpoint_path(whole.path(), "seq").exists());
+        assert!(contents(&uninterrupted.paths).iter().any(|c| c.starts_with("right t [")), "no right camera written");
 
         // Stopped twice, at different points, with a checkpoint after every frame; then finished.
         let dir = tempfile::tempdir().unwrap();
@@ -272,7 +331,7 @@ mod tests {
                 Err(FolderError::Stopped) => assert!(checkpoint_path(dir.path(), "seq").is_file()),
                 Ok(out) => {
                     resumed.push(out.resumed_at_us);
-                    assert_eq!(contents(&out.paths), contents(&uninterrupted.paths));
+                    assert!(contents(&out.paths) == contents(&uninterrupted.paths), "the resumed run's files differ");
                     assert_eq!((out.events, out.frames), (uninterrupted.events, uninterrupted.frames));
                 }
                 Err(e) => panic!("{e}"),
@@ -291,6 +350,6 @@ mod tests {
         assert!(matches!(stopped, Err(FolderError::Stopped)));
         let fresh = simulate_to_folder(other.path(), "seq", &scene, &config, Duration::MAX, &mut |_| ControlFlow::Continue(())).unwrap();
         assert!(fresh.resumed_at_us.is_none());
-        assert_eq!(contents(&fresh.paths), contents(&uninterrupted.paths));
+        assert!(contents(&fresh.paths) == contents(&uninterrupted.paths), "the fresh run's files differ");
     }
 }

@@ -46,6 +46,7 @@
 
 pub mod checkpoint;
 pub mod esim;
+pub mod event_columns;
 pub mod folder;
 pub mod intersect;
 pub mod lidar;
@@ -63,7 +64,7 @@ pub use folder::{FolderError, FolderOutput, simulate_to_folder};
 pub use checkpoint::{CheckpointError, SimCheckpoint, checkpoint_path};
 pub use esim::{Esim, EsimConfig, EsimState, SimEvent, log_frame};
 pub use intersect::{Hit, World};
-pub use m3ed_writer::{M3edPaths, M3edWriter, WriteError, WriterState};
+pub use m3ed_writer::{ColumnsState, M3edPaths, M3edWriter, WriteError, WriterState};
 pub use lidar::{GlobalMap, LidarConfig, LidarPoint, VoxelMap, voxel_downsample};
 pub use presets::{PRESETS, preset};
 pub use preview::preview_image;

@@ -3,26 +3,29 @@
 //! - `<seq>_data.h5`: `/prophesee/left/{x u2, y u2, t i8, p i1}` (chunks of 40 000, LZF, maxshape
 //!   unlimited, appended as the events stream in), `/prophesee/left/ms_map_idx` (u8, contiguous),
 //!   `/prophesee/left/calib/*` (pinhole, radtan with zero coefficients, intrinsics, resolution,
-//!   `T_to_prophesee_left` = I) and `/ouster/calib/T_to_prophesee_left` (= `cam_from_lidar`).
+//!   `T_to_prophesee_left` = I) and `/ouster/calib/T_to_prophesee_left` (= `cam_from_lidar`);
+//!   in a stereo run also `/prophesee/right/...`, the same with `T_to_prophesee_left` =
+//!   `left_from_right`.
 //! - `<seq>_pose_gt.h5`: `Ln_T_L0`, `Cn_T_C0` (f8, K×4×4), `ts` (i8), `ts_map_prophesee_left`
 //!   (u8), contiguous, no filter.
 //! - `<seq>_global.pcd`: binary PCD, `x y z intensity normal_x normal_y normal_z curvature`, F4,
 //!   in frame L0.
 //!
 //! Every file is written under a temporary name and renamed when complete. Attributes hold no
-//! dates or host names, so the same seed gives byte-identical files.
+//! dates or host names, so the same seed gives byte-identical files when the events are pushed
+//! alike; a checkpoint ([`M3edWriter::checkpoint`]) flushes part-filled chunks, which changes the
+//! data file's layout (not its contents).
 
 use std::path::{Path, PathBuf};
 
 use lear_depth::pointmap::{PcdAttributes, PcdFields, PointMapError, write_pcd_binary};
-use lear_h5::{Appender, DatasetOptions, H5Error, H5File};
+use lear_h5::{DatasetOptions, H5Error, H5File};
 use nalgebra::{Isometry3, Point3};
 
 use crate::esim::SimEvent;
+pub use crate::event_columns::ColumnsState;
+use crate::event_columns::EventColumns;
 use crate::sequence::{EventSink, Sequence};
-
-/// Events buffered before one append to the HDF5 columns (10 chunks).
-const APPEND_EVENTS: usize = 400_000;
 
 /// Errors while writing the M3ED files.
 #[derive(Debug, thiserror::Error)]
@@ -79,12 +82,10 @@ fn matrix(pose: &Isometry3<f64>) -> Vec<f64> {
 /// [`M3edWriter::resume`] goes on after a kill.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct WriterState {
-    /// Events in the file's columns.
-    pub events: u64,
-    /// Time of the last of them, µs (`i64::MIN` before the first).
-    pub last_t_us: i64,
-    /// `ms_map_idx` so far.
-    pub ms_map_idx: Vec<u64>,
+    /// The left camera's columns.
+    pub left: ColumnsState,
+    /// The right camera's, in a stereo run.
+    pub right: Option<ColumnsState>,
 }
 
 /// The streaming writer of `<seq>_data.h5`; it is the simulator's [`EventSink`].
@@ -92,164 +93,98 @@ pub struct M3edWriter {
     paths: M3edPaths,
     description: String,
     data: H5File,
-    x: Appender<u16>,
-    y: Appender<u16>,
-    t: Appender<i64>,
-    p: Appender<i8>,
-    buf_x: Vec<u16>,
-    buf_y: Vec<u16>,
-    buf_t: Vec<i64>,
-    buf_p: Vec<i8>,
-    count: u64,
-    last_t_us: i64,
-    /// `ms_map_idx[k]` = index of the first event with t ≥ k ms, built as events arrive.
-    ms_map_idx: Vec<u64>,
+    left: EventColumns,
+    right: Option<EventColumns>,
 }
 
 impl M3edWriter {
-    /// Creates `<seq>_data.h5` (under a temporary name) in `dir` with the event columns.
-    /// `description` goes into the root attribute `raw_bag_name`.
+    /// Creates `<seq>_data.h5` (under a temporary name) in `dir` with the left camera's event
+    /// columns. `description` goes into the root attribute `raw_bag_name`.
     pub fn create(dir: &Path, seq: &str, description: &str) -> Result<M3edWriter, WriteError> {
         std::fs::create_dir_all(dir).map_err(|source| WriteError::Io { action: "create the directory", path: dir.into(), source })?;
-        lear_io::remove_stale_parts(dir).map_err(|source| WriteError::Io { action: "clean", path: dir.into(), source })?;
         let paths = M3edPaths::new(dir, seq);
+        // Only this sequence's parts a killed run left: another sequence's in the same folder
+        // may be a run to resume.
+        for part in [temp_path(&paths.data), temp_path(&paths.pose_gt)] {
+            match std::fs::remove_file(&part) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(WriteError::Io { action: "remove", path: part, source: e }),
+                _ => {}
+            }
+        }
         let data = H5File::create(temp_path(&paths.data))?;
-        data.create_group("/prophesee/left")?;
-        let opts = DatasetOptions::m3ed_events();
-        let x = data.create_appendable::<u16>("/prophesee/left/x", &[], &opts)?;
-        let y = data.create_appendable::<u16>("/prophesee/left/y", &[], &opts)?;
-        let t = data.create_appendable::<i64>("/prophesee/left/t", &[], &opts)?;
-        let p = data.create_appendable::<i8>("/prophesee/left/p", &[], &opts)?;
-        Ok(M3edWriter {
-            paths,
-            description: description.into(),
-            data,
-            x,
-            y,
-            t,
-            p,
-            buf_x: Vec::new(),
-            buf_y: Vec::new(),
-            buf_t: Vec::new(),
-            buf_p: Vec::new(),
-            count: 0,
-            last_t_us: i64::MIN,
-            ms_map_idx: Vec::new(),
-        })
+        let left = EventColumns::create(&data, "left")?;
+        Ok(M3edWriter { paths, description: description.into(), data, left, right: None })
+    }
+
+    /// Adds the right camera's columns (`/prophesee/right`) for a stereo run, whose events
+    /// come through [`EventSink::push_right`].
+    pub fn with_right_camera(mut self) -> Result<M3edWriter, WriteError> {
+        self.right = Some(EventColumns::create(&self.data, "right")?);
+        Ok(self)
     }
 
     /// Reopens the `<seq>_data.h5` part file a stopped or killed run left in `dir` and goes on
-    /// after the `state.events` events its checkpoint recorded (later ones are cut off). Errors
-    /// when the part file is missing, unreadable or holds fewer events, or its last kept event
-    /// is not at `state.last_t_us`: then the run must start over.
+    /// after the events its checkpoint recorded (later ones are cut off). Errors when the part
+    /// file is missing or unreadable, or a camera's columns hold fewer events or end elsewhere
+    /// than the checkpoint says: then the run must start over.
     pub fn resume(dir: &Path, seq: &str, description: &str, state: &WriterState) -> Result<M3edWriter, WriteError> {
         let paths = M3edPaths::new(dir, seq);
         let data = H5File::open_rw(temp_path(&paths.data))?;
-        let rows = usize::try_from(state.events).unwrap_or(usize::MAX);
-        let x = data.resume_appendable::<u16>("/prophesee/left/x", &[], rows)?;
-        let y = data.resume_appendable::<u16>("/prophesee/left/y", &[], rows)?;
-        let t = data.resume_appendable::<i64>("/prophesee/left/t", &[], rows)?;
-        let p = data.resume_appendable::<i8>("/prophesee/left/p", &[], rows)?;
-        if rows > 0 {
-            let last = data.read_slice_1d::<i64>("/prophesee/left/t", rows - 1, rows)?;
-            if last.first() != Some(&state.last_t_us) {
-                return Err(WriteError::Io {
-                    action: "resume",
-                    path: temp_path(&paths.data),
-                    source: std::io::Error::other(format!("event {} is at {:?} µs, the checkpoint says {} µs", rows - 1, last.first(), state.last_t_us)),
-                });
-            }
-        }
-        Ok(M3edWriter {
-            paths,
-            description: description.into(),
-            data,
-            x,
-            y,
-            t,
-            p,
-            buf_x: Vec::new(),
-            buf_y: Vec::new(),
-            buf_t: Vec::new(),
-            buf_p: Vec::new(),
-            count: state.events,
-            last_t_us: state.last_t_us,
-            ms_map_idx: state.ms_map_idx.clone(),
-        })
+        let left = EventColumns::resume(&data, "left", &state.left)?;
+        let right = state.right.as_ref().map(|r| EventColumns::resume(&data, "right", r)).transpose()?;
+        Ok(M3edWriter { paths, description: description.into(), data, left, right })
     }
 
     /// Writes every buffered event and flushes the file, so that all events pushed so far are
     /// on disk, and returns what [`M3edWriter::resume`] needs to go on from here.
     pub fn checkpoint(&mut self) -> Result<WriterState, WriteError> {
-        self.flush_events()?;
+        self.left.flush()?;
+        if let Some(right) = self.right.as_mut() {
+            right.flush()?;
+        }
         self.data.flush()?;
-        Ok(WriterState { events: self.count, last_t_us: self.last_t_us, ms_map_idx: self.ms_map_idx.clone() })
+        Ok(WriterState { left: self.left.state(), right: self.right.as_ref().map(EventColumns::state) })
     }
 
-    /// Events written so far.
+    /// Left-camera events written so far.
     pub fn event_count(&self) -> u64 {
-        self.count
-    }
-
-    fn flush_events(&mut self) -> Result<(), WriteError> {
-        self.x.append(&self.buf_x)?;
-        self.y.append(&self.buf_y)?;
-        self.t.append(&self.buf_t)?;
-        self.p.append(&self.buf_p)?;
-        self.buf_x.clear();
-        self.buf_y.clear();
-        self.buf_t.clear();
-        self.buf_p.clear();
-        Ok(())
-    }
-
-    fn push_events(&mut self, events: &[SimEvent]) -> Result<(), WriteError> {
-        for e in events {
-            if e.t_us < self.last_t_us {
-                return Err(WriteError::Unsorted { t_us: e.t_us, prev_us: self.last_t_us });
-            }
-            while (self.ms_map_idx.len() as i64) * 1000 <= e.t_us {
-                self.ms_map_idx.push(self.count);
-            }
-            self.buf_x.push(e.x);
-            self.buf_y.push(e.y);
-            self.buf_t.push(e.t_us);
-            self.buf_p.push(i8::from(e.on));
-            self.count += 1;
-            self.last_t_us = e.t_us;
-        }
-        if self.buf_t.len() >= APPEND_EVENTS {
-            self.flush_events()?;
-        }
-        Ok(())
+        self.left.count()
     }
 
     /// Writes the calibration, `ms_map_idx`, `<seq>_pose_gt.h5` and `<seq>_global.pcd`, then
     /// moves all three files into place.
-    pub fn finish(mut self, seq: &Sequence) -> Result<M3edPaths, WriteError> {
-        self.flush_events()?;
-        // The final, partial millisecond has no entry: length ⌊t_last / 1 ms⌋ (§1.2).
-        let full_ms = if self.count == 0 { 0 } else { (self.last_t_us / 1000).max(0) as usize };
-        self.ms_map_idx.truncate(full_ms);
+    pub fn finish(self, seq: &Sequence) -> Result<M3edPaths, WriteError> {
         let none = DatasetOptions::default();
-        let d = &self.data;
-        d.write_1d("/prophesee/left/ms_map_idx", &self.ms_map_idx, &none)?;
+        let M3edWriter { paths, description, data, left, right } = self;
+        let d = &data;
         let cam = &seq.rig.camera;
-        d.create_group("/prophesee/left/calib")?;
-        d.write_string("/prophesee/left/calib/camera_model", "pinhole")?;
-        d.write_string("/prophesee/left/calib/distortion_model", "radtan")?;
-        d.write_1d("/prophesee/left/calib/distortion_coeffs", &[0.0f64; 4], &none)?;
-        d.write_1d("/prophesee/left/calib/intrinsics", &[cam.fx, cam.fy, cam.cx, cam.cy], &none)?;
-        d.write_1d("/prophesee/left/calib/resolution", &[cam.width as i64, cam.height as i64], &none)?;
-        d.write_nd("/prophesee/left/calib/T_to_prophesee_left", &[4, 4], &matrix(&Isometry3::identity()), &none)?;
+        let calib = |camera: &str, to_left: &Isometry3<f64>| -> Result<(), WriteError> {
+            let g = format!("/prophesee/{camera}/calib");
+            d.create_group(&g)?;
+            d.write_string(&format!("{g}/camera_model"), "pinhole")?;
+            d.write_string(&format!("{g}/distortion_model"), "radtan")?;
+            d.write_1d(&format!("{g}/distortion_coeffs"), &[0.0f64; 4], &none)?;
+            d.write_1d(&format!("{g}/intrinsics"), &[cam.fx, cam.fy, cam.cx, cam.cy], &none)?;
+            d.write_1d(&format!("{g}/resolution"), &[cam.width as i64, cam.height as i64], &none)?;
+            d.write_nd(&format!("{g}/T_to_prophesee_left"), &[4, 4], &matrix(to_left), &none)?;
+            Ok(())
+        };
+        left.finish(d)?;
+        calib("left", &Isometry3::identity())?;
+        match (right, seq.rig.left_from_right) {
+            (Some(right), Some(left_from_right)) => {
+                right.finish(d)?;
+                calib("right", &left_from_right)?;
+            }
+            (None, None) => {}
+            _ => return Err(WriteError::Io { action: "write", path: temp_path(&paths.data), source: std::io::Error::other("the writer's cameras and the rig's disagree") }),
+        }
         d.create_group("/ouster/calib")?;
         d.write_nd("/ouster/calib/T_to_prophesee_left", &[4, 4], &matrix(&seq.rig.cam_from_lidar), &none)?;
         let version = concat!("lear-sim ", env!("CARGO_PKG_VERSION"));
         d.set_attr_str("/", "version", version)?;
-        d.set_attr_str("/", "raw_bag_name", &self.description)?;
+        d.set_attr_str("/", "raw_bag_name", &description)?;
         d.set_attr_str("/", "creation_date", "synthetic")?;
-        let M3edWriter { paths, data, x, y, t, p, .. } = self;
-        drop((x, y, t, p));
         data.close()?;
 
         // Ground-truth poses.
@@ -281,7 +216,14 @@ impl M3edWriter {
 
 impl EventSink for M3edWriter {
     fn push(&mut self, events: &[SimEvent]) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
-        self.push_events(events).map_err(|e| Box::new(e) as Box<dyn std::error::Error + Send + Sync>)
+        Ok(self.left.push(events)?)
+    }
+
+    fn push_right(&mut self, events: &[SimEvent]) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+        match self.right.as_mut() {
+            Some(right) => Ok(right.push(events)?),
+            None => Err("right-camera events for a writer made without `with_right_camera`".into()),
+        }
     }
 }
 

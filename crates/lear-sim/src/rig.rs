@@ -13,14 +13,19 @@ pub const EVK4_INTRINSICS: [f64; 4] = [1034.39696079, 1034.73607278, 636.2741075
 /// EVK4 / IMX636 full resolution (width, height), pixels.
 pub const EVK4_RESOLUTION: [usize; 2] = [1280, 720];
 
-/// The rig: camera intrinsics and the camera–LiDAR extrinsic.
+/// The rig: camera intrinsics and the camera–LiDAR extrinsic, and optionally a second event
+/// camera to the right of the first (M3ED's stereo pair).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Rig {
     /// Event-camera intrinsics (no distortion: the synthetic camera is an ideal pinhole,
-    /// written with zero radtan coefficients, data-formats.md §5.4).
+    /// written with zero radtan coefficients, data-formats.md §5.4). The right camera has the
+    /// same.
     pub camera: PinholeCamera,
-    /// Maps LiDAR-frame points into the camera frame (`pl_T_lidar`).
+    /// Maps LiDAR-frame points into the (left) camera frame (`pl_T_lidar`).
     pub cam_from_lidar: Isometry3<f64>,
+    /// Maps right-camera points into the left camera frame (M3ED's
+    /// `/prophesee/right/calib/T_to_prophesee_left`); `None` for a single camera.
+    pub left_from_right: Option<Isometry3<f64>>,
 }
 
 impl Rig {
@@ -40,7 +45,14 @@ impl Rig {
         let rotation = UnitQuaternion::from_rotation_matrix(&axes) * mount;
         // The LiDAR origin expressed in the camera frame.
         let lidar_in_cam = Vector3::new(0.0, -0.08, -0.03);
-        Rig { camera, cam_from_lidar: Isometry3::from_parts(Translation3::from(lidar_in_cam), rotation) }
+        Rig { camera, cam_from_lidar: Isometry3::from_parts(Translation3::from(lidar_in_cam), rotation), left_from_right: None }
+    }
+
+    /// The same rig with a right camera `baseline_m` metres along the left camera's x axis
+    /// (to its right), parallel to it: a rectified stereo pair, as M3ED's Prophesee cameras
+    /// nearly are.
+    pub fn with_right_camera(self, baseline_m: f64) -> Rig {
+        Rig { left_from_right: Some(Isometry3::translation(baseline_m, 0.0, 0.0)), ..self }
     }
 
     /// `world_from_cam` for a body (= LiDAR) pose `world_from_lidar`.

@@ -70,6 +70,9 @@ pub struct SimConfig {
     pub esim: EsimConfig,
     /// LiDAR.
     pub lidar: LidarConfig,
+    /// Baseline of a second, right event camera, m (0: the left camera only). Its events go to
+    /// `/prophesee/right` (M3ED's stereo layout).
+    pub right_baseline_m: f64,
 }
 
 impl Default for SimConfig {
@@ -85,6 +88,7 @@ impl Default for SimConfig {
             sampling: SamplingConfig::default(),
             esim: EsimConfig::default(),
             lidar: LidarConfig::default(),
+            right_baseline_m: 0.0,
         }
     }
 }
@@ -112,6 +116,12 @@ pub trait EventSink {
     /// The default never does.
     fn checkpoint_due(&mut self, _t_us: i64) -> bool {
         false
+    }
+
+    /// Takes one sorted batch of the right camera's events (a stereo run), in time order.
+    /// The default refuses them.
+    fn push_right(&mut self, _events: &[SimEvent]) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+        Err("this sink takes the left camera's events only".into())
     }
 
     /// Keeps `state` (every event pushed so far must then be kept too): a later
@@ -142,6 +152,10 @@ pub struct EventLoopState {
     pub off_counts: Vec<u16>,
     /// The ESIM memory.
     pub esim: EsimState,
+    /// The right camera's ESIM memory (a stereo run).
+    pub right_esim: Option<EsimState>,
+    /// Right-camera events handed to the sink so far.
+    pub right_event_count: u64,
 }
 
 /// A picture for people: a frame, the events of the 100 ms before it, counted per pixel.
@@ -178,6 +192,8 @@ pub struct Sequence {
     pub map: Vec<LidarPoint>,
     /// Number of events handed to the sink.
     pub event_count: u64,
+    /// Number of right-camera events handed to the sink (0 without a right camera).
+    pub right_event_count: u64,
     /// Number of rendered frames.
     pub frame_count: u64,
     /// The preview at the middle ground-truth time.
@@ -206,6 +222,9 @@ impl SimConfig {
         if self.lidar.columns == 0 || self.lidar.beams == 0 || self.lidar.voxel_m <= 0.0 || self.lidar.sweep_us <= 0 {
             return bad("lidar", "beams, columns, voxel_m and sweep_us must be positive".into());
         }
+        if !(self.right_baseline_m.is_finite() && (0.0..=10.0).contains(&self.right_baseline_m)) {
+            return bad("right_baseline_m", format!("{} m is not 0 (one camera) or a baseline up to 10 m", self.right_baseline_m));
+        }
         if !(self.lidar.map_voxel_m.is_finite() && self.lidar.map_voxel_m >= 0.0) {
             return bad("lidar.map_voxel_m", format!("{} m is not 0 (no global filter) or a positive voxel size", self.lidar.map_voxel_m));
         }
@@ -232,7 +251,10 @@ pub fn simulate_from(
     config.validate()?;
     scene.validate(std::path::Path::new(&format!("<scene {}>", scene.name)))?;
     let world = World::new(scene);
-    let rig = Rig::evk4_like(config.width, config.height);
+    let rig = match config.right_baseline_m {
+        b if b > 0.0 => Rig::evk4_like(config.width, config.height).with_right_camera(b),
+        _ => Rig::evk4_like(config.width, config.height),
+    };
     let duration_us = (config.seconds * 1e6).round() as i64;
     let mut rng = Pcg64Mcg::seed_from_u64(config.seed);
     // The spline covers the last LiDAR sweep, which starts at the last GT time.
@@ -246,6 +268,14 @@ pub fn simulate_from(
     let renderer = Renderer::new(&rig.camera, RenderOptions { edge_supersample: config.edge_supersample, background: config.background });
     let render_at = |t_us: i64| renderer.render(&world, &rig.world_from_cam(&world_from_lidar(t_us)));
     let mut esim = Esim::new(config.esim.clone(), config.width, config.height, config.seed ^ 0xE5_1A);
+    // The right camera (stereo runs): rendered at the left camera's sample times, its own
+    // thresholds and noise.
+    let render_right = |t_us: i64, left_from_right: &Isometry3<f64>| {
+        let frame = renderer.render(&world, &(rig.world_from_cam(&world_from_lidar(t_us)) * left_from_right));
+        log_frame(&frame.intensity, config.esim.log_eps)
+    };
+    let mut right = rig.left_from_right.map(|extrinsic| (extrinsic, Esim::new(config.esim.clone(), config.width, config.height, config.seed ^ 0xE5_1B)));
+    let mut right_event_count: u64 = 0;
     let c_min = config.esim.contrast_on.min(config.esim.contrast_off);
     let (dt_min_us, dt_max_us) = (1e6 / config.sampling.max_rate_hz, 1e6 / config.sampling.min_rate_hz);
     let mut ts_event_index = Vec::with_capacity(ts_us.len());
@@ -261,6 +291,9 @@ pub fn simulate_from(
             let first = render_at(0);
             let log = log_frame(&first.intensity, config.esim.log_eps);
             esim.step(&log, 0);
+            if let Some((extrinsic, esim_right)) = right.as_mut() {
+                esim_right.step(&render_right(0, extrinsic), 0);
+            }
             frame_count += 1;
             (log, 0i64, dt_min_us)
         }
@@ -270,11 +303,19 @@ pub fn simulate_from(
                 return Err(SimError::Resume(format!("the checkpoint at {} µs does not fit a {} s, {}×{} px run", state.t_us, config.seconds, config.width, config.height)));
             }
             esim.restore(state.esim).map_err(SimError::Resume)?;
+            match (right.as_mut(), state.right_esim) {
+                (Some((_, esim_right)), Some(saved)) => esim_right.restore(saved).map_err(SimError::Resume)?,
+                (None, None) => {}
+                _ => return Err(SimError::Resume("the checkpoint and the settings disagree on the right camera".into())),
+            }
+            right_event_count = state.right_event_count;
             ts_event_index = state.ts_event_index;
             pending_ts.by_ref().take(passed).for_each(drop);
             (event_count, frame_count) = (state.event_count, state.frame_count);
             (on_counts, off_counts) = (state.on_counts, state.off_counts);
-            if state.t_us >= preview_t {
+            // The loop lands on `preview_t` exactly (when it is after 0), so it has taken the
+            // preview iff it got that far.
+            if preview_t > 0 && state.t_us >= preview_t {
                 preview = Some(Preview { t_us: preview_t, frame: render_at(preview_t), on_counts: Vec::new(), off_counts: Vec::new() });
             }
             (esim.last_log().to_vec(), state.t_us, state.dt_us)
@@ -308,6 +349,11 @@ pub fn simulate_from(
         }
         event_count += events.len() as u64;
         sink.push(&events).map_err(SimError::Sink)?;
+        if let Some((extrinsic, esim_right)) = right.as_mut() {
+            let events = esim_right.step(&render_right(t_next, extrinsic), t_next);
+            right_event_count += events.len() as u64;
+            sink.push_right(&events).map_err(SimError::Sink)?;
+        }
         if t_next == preview_t {
             preview = Some(Preview { t_us: preview_t, frame, on_counts: Vec::new(), off_counts: Vec::new() });
         }
@@ -325,6 +371,8 @@ pub fn simulate_from(
                 on_counts: on_counts.clone(),
                 off_counts: off_counts.clone(),
                 esim: esim.state(),
+                right_esim: right.as_ref().map(|(_, e)| e.state()),
+                right_event_count,
             };
             sink.checkpoint(&state).map_err(SimError::Sink)?;
         }
@@ -360,6 +408,7 @@ pub fn simulate_from(
         cam_from_cam0,
         map: map.into_points(),
         event_count,
+        right_event_count,
         frame_count,
         preview,
     })
@@ -412,6 +461,61 @@ mod tests {
             lidar: LidarConfig { columns: 128, beams: 16, ..LidarConfig::default() },
             ..SimConfig::default()
         }
+    }
+
+    /// Both cameras' events, for a stereo run.
+    #[derive(Default)]
+    struct Stereo {
+        left: Vec<SimEvent>,
+        right: Vec<SimEvent>,
+    }
+    impl EventSink for Stereo {
+        fn push(&mut self, events: &[SimEvent]) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+            self.left.extend_from_slice(events);
+            Ok(())
+        }
+        fn push_right(&mut self, events: &[SimEvent]) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+            self.right.extend_from_slice(events);
+            Ok(())
+        }
+    }
+
+    /// The right camera sees the scene shifted left by its disparity f·b/Z: the horizontal
+    /// shift that best aligns the two cameras' event counts is negative and about the
+    /// disparity of the room's walls; a mono sink refuses a stereo run.
+    #[test]
+    fn the_right_camera_sees_the_left_view_shifted_by_the_disparity() {
+        let config = SimConfig { seconds: 0.4, right_baseline_m: 0.3, ..tiny() };
+        let mut sink = Stereo::default();
+        let seq = simulate(&preset("indoor", 4).unwrap(), &config, &mut sink, &mut |_| {}).unwrap();
+        assert_eq!(seq.rig.left_from_right, Some(Isometry3::translation(0.3, 0.0, 0.0)));
+        assert_eq!((seq.event_count, seq.right_event_count), (sink.left.len() as u64, sink.right.len() as u64));
+        assert!(sink.right.len() > 1000 && sink.right.windows(2).all(|w| w[0].t_us <= w[1].t_us));
+        let (w, h) = (config.width, config.height);
+        let counts = |events: &[SimEvent]| {
+            let mut c = vec![0f64; w * h];
+            events.iter().for_each(|e| c[e.y as usize * w + e.x as usize] += 1.0);
+            c
+        };
+        let (l, r) = (counts(&sink.left), counts(&sink.right));
+        // Normalised correlation of L(x, y) with R(x + s, y).
+        let score = |s: i64| {
+            let (mut lr, mut ll, mut rr) = (0.0, 0.0, 0.0);
+            for y in 0..h {
+                for x in 0..w as i64 {
+                    let xr = x + s;
+                    if (0..w as i64).contains(&xr) {
+                        let (a, b) = (l[y * w + x as usize], r[y * w + xr as usize]);
+                        (lr, ll, rr) = (lr + a * b, ll + a * a, rr + b * b);
+                    }
+                }
+            }
+            lr / (ll * rr).sqrt().max(1e-9)
+        };
+        let best = (-40..=40).max_by(|&a, &b| score(a).total_cmp(&score(b))).unwrap();
+        // f ≈ 129 px at 160 px wide, b = 0.3 m, walls 1.5–6 m away: 6–26 px.
+        assert!((-30..=-3).contains(&best), "best shift {best} px (score {:.2} vs {:.2} at 0)", score(best), score(0));
+        assert!(simulate(&preset("indoor", 4).unwrap(), &config, &mut Collect(Vec::new()), &mut |_| {}).is_err());
     }
 
     #[test]
