@@ -74,6 +74,9 @@ pub enum FolderError {
 struct CheckpointingSink<'a> {
     writer: &'a mut M3edWriter,
     stop: &'a Cell<bool>,
+    /// Set when the sink ended the run for `stop`, its checkpoint saved (any other error is a
+    /// failure, a failed checkpoint included).
+    stopped: &'a Cell<bool>,
     file: &'a Path,
     settings: &'a str,
     every: Duration,
@@ -98,6 +101,7 @@ impl EventSink for CheckpointingSink<'_> {
         SimCheckpoint { settings: self.settings.to_owned(), event_loop: state.clone(), writer }.save(self.file)?;
         self.last = Instant::now();
         if self.stop.get() {
+            self.stopped.set(true);
             return Err("interrupted".into());
         }
         Ok(())
@@ -205,11 +209,12 @@ pub fn simulate_to_folder(
         }
     };
     let resumed_at_us = resume.as_ref().map(|state| state.t_us);
-    let stop = Cell::new(false);
+    let (stop, stopped) = (Cell::new(false), Cell::new(false));
     let sequence = {
         let mut sink = CheckpointingSink {
             writer: &mut writer,
             stop: &stop,
+            stopped: &stopped,
             file: &checkpoint_file,
             settings: &fingerprint,
             every: checkpoint_every,
@@ -223,7 +228,7 @@ pub fn simulate_to_folder(
         simulate_from(scene, config, resume, &mut sink, &mut report)
     };
     let sequence = match sequence {
-        Err(_) if stop.get() => return Err(FolderError::Stopped),
+        Err(_) if stopped.get() => return Err(FolderError::Stopped),
         Err(e) => return Err(FolderError::Sim(e)),
         Ok(_) if stop.get() => return Err(FolderError::Stopped),
         Ok(s) => s,
@@ -339,6 +344,26 @@ mod tests {
         }
         assert!(matches!(resumed.as_slice(), [Some(t)] if *t > 0), "{resumed:?}");
         assert!(!checkpoint_path(dir.path(), "seq").exists());
+
+        // A data part whose events are not the checkpoint's (a torn file) is not gone on from.
+        let torn = tempfile::tempdir().unwrap();
+        let mut calls = 0;
+        let stopped = simulate_to_folder(torn.path(), "seq", &scene, &config, Duration::ZERO, &mut |_| {
+            calls += 1;
+            if calls > 5 { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
+        });
+        assert!(matches!(stopped, Err(FolderError::Stopped)));
+        {
+            let part = lear_io::part_path(&M3edPaths::new(torn.path(), "seq").data);
+            let f = lear_h5::H5File::open_rw(&part).unwrap();
+            let n = f.len_1d("/prophesee/left/x").unwrap();
+            let mut x = f.resume_appendable::<u16>("/prophesee/left/x", &[], 0).unwrap();
+            x.append(&vec![7u16; n]).unwrap();
+        }
+        let redone = simulate_to_folder(torn.path(), "seq", &scene, &config, Duration::MAX, &mut |_| ControlFlow::Continue(())).unwrap();
+        assert!(redone.resumed_at_us.is_none(), "a torn data file was gone on from");
+        assert!(redone.discarded_checkpoint.as_ref().is_some_and(|why| why.contains("CRC-32")), "{:?}", redone.discarded_checkpoint);
+        assert!(contents(&redone.paths) == contents(&uninterrupted.paths), "the redone run's files differ");
 
         // A checkpoint of other settings is not gone on from: the run starts afresh.
         let other = tempfile::tempdir().unwrap();
