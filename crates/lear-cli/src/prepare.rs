@@ -313,7 +313,17 @@ fn run_mvsec(a: MvsecArgs) -> anyhow::Result<()> {
     let name = files.sequence.clone();
     let mut tally = Tally::default();
     let result = match lear_data::mvsec::MvsecFrames::open(files, calib, events) {
-        Ok(source) => with_bar(&name, |progress| prepare(&source, &a.output.out, a.output.threads, progress))?,
+        Ok(source) => {
+            if !source.skipped_scans.is_empty() {
+                tracing::warn!(
+                    "{name}: {} Velodyne scans are more than {} s from every odometry pose and are left out of the map: {:?}",
+                    source.skipped_scans.len(),
+                    lear_data::mvsec::MAX_SCAN_GAP_S,
+                    source.skipped_scans
+                );
+            }
+            with_bar(&name, |progress| prepare(&source, &a.output.out, a.output.threads, progress))?
+        }
         Err(e) => Err(e),
     };
     tally.add(&name, result);

@@ -27,7 +27,9 @@
 //!
 //! **Map (our choice: the official MVSEC preprocessing is unpublished).** Following EVLoc's
 //! history: every Velodyne scan is paired with the odometry pose nearest in time to its
-//! timestamp (a scan more than [`MAX_SCAN_GAP_S`] from every pose is an error naming the file
+//! timestamp (a scan more than [`MAX_SCAN_GAP_S`] from every pose, as when the LiDAR runs
+//! before or after the motion capture, is left out and listed in
+//! [`MvsecFrames::skipped_scans`]; a timestamp that is not finite is an error naming the file
 //! and the scan), NaN rows and ego points (|x| < 3 and |y| < 3 m in the LiDAR frame) are
 //! dropped, and the rest go into the odometry world as `world_from_cam · cam_from_lidar · p`.
 //! All points are kept (no voxel downsampling). The local map of frame n is
@@ -52,7 +54,7 @@ use crate::m3ed::{Camera, pose_from_row_major};
 pub const WIDTH: usize = 346;
 /// The DAVIS 346 sensor height, px.
 pub const HEIGHT: usize = 260;
-/// A scan further than this from every odometry pose (s) is an error.
+/// A scan further than this from every odometry pose (s) has no pose to place it: it is left out.
 pub const MAX_SCAN_GAP_S: f64 = 0.05;
 /// LiDAR points with |x| and |y| both below this (m, LiDAR frame) are the platform and dropped.
 pub const EGO_HALF_SIDE_M: f32 = 3.0;
@@ -238,6 +240,9 @@ pub struct MvsecFrames {
     pub odometry_ts: Vec<f64>,
     /// `davis/left/odometry`: camera → odometry world, metres.
     pub world_from_cam: Vec<Isometry3<f64>>,
+    /// Indices of the Velodyne scans left out of the map: more than [`MAX_SCAN_GAP_S`] from
+    /// every odometry pose (the LiDAR ran outside the motion capture's span).
+    pub skipped_scans: Vec<usize>,
     map: BucketedMap,
     events: H5File,
     event_count: usize,
@@ -279,8 +284,9 @@ fn nearest(ts: &[f64], t: f64) -> usize {
     }
 }
 
-/// The global map in the odometry world (see the module doc).
-fn read_map(f: &H5File, calib: &MvsecCalib, ts: &[f64], world_from_cam: &[Isometry3<f64>]) -> Result<Vec<Point3<f32>>> {
+/// The global map in the odometry world, and the scans left out for lack of a pose (see the
+/// module doc).
+fn read_map(f: &H5File, calib: &MvsecCalib, ts: &[f64], world_from_cam: &[Isometry3<f64>]) -> Result<(Vec<Point3<f32>>, Vec<usize>)> {
     let path = f.path();
     let scan_ts: Vec<f64> = f.read_1d(SCANS_TS)?;
     let shape = f.shape(SCANS)?;
@@ -290,15 +296,16 @@ fn read_map(f: &H5File, calib: &MvsecCalib, ts: &[f64], world_from_cam: &[Isomet
     if s != scan_ts.len() {
         return Err(DataError::Invalid { path: path.to_path_buf(), what: format!("`{SCANS}` has {s} scans but `{SCANS_TS}` {} times", scan_ts.len()) });
     }
-    let mut map = Vec::new();
+    let (mut map, mut skipped) = (Vec::new(), Vec::new());
     for (k, &t) in scan_ts.iter().enumerate() {
         let i = nearest(ts, t);
         let gap = (t - ts[i]).abs();
-        if !gap.is_finite() || gap > MAX_SCAN_GAP_S {
-            return Err(DataError::Invalid {
-                path: path.to_path_buf(),
-                what: format!("`{SCANS_TS}`[{k}] = {t} s is {gap:.3} s from the nearest odometry pose (more than {MAX_SCAN_GAP_S} s)"),
-            });
+        if !gap.is_finite() {
+            return Err(DataError::Invalid { path: path.to_path_buf(), what: format!("`{SCANS_TS}`[{k}] = {t} s is not a time") });
+        }
+        if gap > MAX_SCAN_GAP_S {
+            skipped.push(k);
+            continue;
         }
         let world_from_lidar = world_from_cam[i] * calib.cam_from_lidar;
         let rows: Vec<f32> = f.read_rows(SCANS, k, k + 1)?;
@@ -313,9 +320,12 @@ fn read_map(f: &H5File, calib: &MvsecCalib, ts: &[f64], world_from_cam: &[Isomet
         }
     }
     if map.is_empty() {
-        return Err(DataError::Invalid { path: path.to_path_buf(), what: format!("`{SCANS}` holds no map point (after dropping NaN and ego points)") });
+        return Err(DataError::Invalid {
+            path: path.to_path_buf(),
+            what: format!("`{SCANS}` holds no map point (after dropping NaN and ego points, and {} scans more than {MAX_SCAN_GAP_S} s from every odometry pose)", skipped.len()),
+        });
     }
-    Ok(map)
+    Ok((map, skipped))
 }
 
 impl MvsecFrames {
@@ -334,10 +344,11 @@ impl MvsecFrames {
         if !first_event_s.is_finite() {
             return Err(DataError::Invalid { path: files.data.clone(), what: format!("`{EVENTS}` row 0 has t = {first_event_s}") });
         }
-        let map = BucketedMap::new(read_map(&f, &calib, &odometry_ts, &world_from_cam)?);
+        let (map, skipped_scans) = read_map(&f, &calib, &odometry_ts, &world_from_cam)?;
+        let map = BucketedMap::new(map);
         let undistortion = Undistortion::new(&calib);
         let options = EventFrameOptions { half_resolution: false, ..options };
-        Ok(MvsecFrames { files, calib, odometry_ts, world_from_cam, map, events: f, event_count, first_event_s, undistortion, options })
+        Ok(MvsecFrames { files, calib, odometry_ts, world_from_cam, map, skipped_scans, events: f, event_count, first_event_s, undistortion, options })
     }
 
     /// The global map, odometry world, metres.

@@ -116,11 +116,44 @@ fn bad_mvsec_files_are_named() {
     let e = open(dir.path()).err().unwrap().to_string();
     assert!(e.contains("_gt.hdf5") && e.contains("frame 2") && e.contains("odometry") && e.contains("rigid"), "{e}");
 
+    // A scan far from every odometry pose (the LiDAR running outside the motion capture) is
+    // left out of the map and listed; the sequence still opens.
     write_mvsec(dir.path(), &Faults { far_scan: Some(3), ..Faults::default() });
-    let e = open(dir.path()).err().unwrap().to_string();
-    assert!(e.contains("_data.hdf5") && e.contains("velodyne/scans_ts") && e.contains("[3]"), "{e}");
+    assert_eq!(open(dir.path()).unwrap().skipped_scans, vec![3]);
 
     std::fs::remove_file(file(dir.path(), "gt.hdf5")).unwrap();
     let e = open(dir.path()).err().unwrap().to_string();
     assert!(e.contains(&format!("{SEQ}_gt.hdf5")), "{e}");
+}
+
+/// The undistortion agrees with OpenCV's own `cv2.fisheye.undistortImage(img, K, D, Knew=K)`
+/// (opencv-python-headless 5.1.0; `tests/fixtures/mvsec/make_undistort_fixture.py`) on a
+/// 346×260 float image with MVSEC's indoor_flying calibration, at every 5th row and column
+/// (3 640 pixels). Measured on 2026-12-21: identical bit for bit; the test allows 1e-3 of the
+/// image's 0–150 range, for other OpenCV builds' f32 interpolation tables.
+#[test]
+fn undistortion_matches_opencv_fisheye_undistort_image() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/mvsec/undistort_opencv.npy");
+    let bytes = std::fs::read(&path).unwrap();
+    let npy = npyz::NpyFile::new(&bytes[..]).unwrap();
+    assert_eq!(npy.shape(), &[52, 70]);
+    let expected: Vec<f32> = npy.into_vec().unwrap();
+    let mut image = lear_events::Frame::zeros(1, HEIGHT, WIDTH);
+    for y in 0..HEIGHT {
+        for x in 0..WIDTH {
+            image.data[y * WIDTH + x] = ((x * 7 + y * 13) % 97 + (x / 17) * 3) as f32;
+        }
+    }
+    let ours = lear_data::mvsec::Undistortion::new(&MvsecCalib::indoor_flying()).apply(&image);
+    let mut worst = (0.0f32, 0, 0);
+    for (r, y) in (0..HEIGHT).step_by(5).enumerate() {
+        for (c, x) in (0..WIDTH).step_by(5).enumerate() {
+            let d = (ours.data[y * WIDTH + x] - expected[r * 70 + c]).abs();
+            if d > worst.0 {
+                worst = (d, x, y);
+            }
+        }
+    }
+    eprintln!("largest difference from OpenCV: {} at (col {}, row {})", worst.0, worst.1, worst.2);
+    assert!(worst.0 < 1e-3, "largest difference {} at (col {}, row {})", worst.0, worst.1, worst.2);
 }
