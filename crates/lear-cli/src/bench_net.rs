@@ -10,6 +10,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail};
 use burn::tensor::{Device, Tensor, TensorData};
 use clap::{Args, ValueEnum};
+use lear_localize::Backend;
 use lear_net::{BackboneEdgeFF, BackboneEvent, LearConfig, NetConfig};
 use serde::Serialize;
 
@@ -23,35 +24,9 @@ pub enum BenchArch {
     Lear,
 }
 
-/// The backend the forward runs on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum BenchBackend {
-    /// burn Flex on the CPU (pure Rust, rayon + SIMD).
-    #[cfg(feature = "flex")]
-    Flex,
-    /// burn LibTorch on the CPU (needs a `--features tch` build, scripts/build-tch.sh).
-    #[cfg(feature = "tch")]
-    Tch,
-    /// burn LibTorch on CUDA device 0.
-    #[cfg(feature = "tch")]
-    TchCuda,
-}
-
-impl BenchBackend {
-    /// The plain device (training runs on its autodiff twin).
-    pub fn device(self) -> Device {
-        match self {
-            #[cfg(feature = "flex")]
-            BenchBackend::Flex => Device::flex(),
-            #[cfg(feature = "tch")]
-            #[allow(deprecated)] // burn-tch is deprecated in 0.22 but is our LibTorch path
-            BenchBackend::Tch => Device::libtorch(),
-            #[cfg(feature = "tch")]
-            #[allow(deprecated)]
-            BenchBackend::TchCuda => Device::libtorch_cuda(0),
-        }
-    }
+/// `--backend`: a backend of this build by name (lear-localize's [`Backend`]).
+pub fn backend_arg(name: &str) -> Result<Backend, String> {
+    name.parse()
 }
 
 /// `lear bench net --arch evloc|lear --size 512x288 --iters 12 [--backend flex|tch]`.
@@ -66,9 +41,9 @@ pub struct NetBenchArgs {
     /// Update iterations per forward (12 in training, 24 at test time).
     #[arg(long, default_value_t = 12)]
     pub iters: usize,
-    /// Backend and device.
-    #[arg(long, value_enum, default_value_t = default_backend())]
-    pub backend: BenchBackend,
+    /// Backend and device: flex, or tch / tch-cuda in a LibTorch build.
+    #[arg(long, value_parser = backend_arg, default_value_t = Backend::default())]
+    pub backend: Backend,
     /// Timed forwards; the median is reported.
     #[arg(long, default_value_t = 5)]
     pub runs: usize,
@@ -83,19 +58,11 @@ pub struct NetBenchArgs {
     pub out: Option<PathBuf>,
 }
 
-/// The default backend of this build.
-pub fn default_backend() -> BenchBackend {
-    #[cfg(feature = "flex")]
-    return BenchBackend::Flex;
-    #[cfg(all(not(feature = "flex"), feature = "tch"))]
-    return BenchBackend::Tch;
-}
-
 /// What one benchmark run measured.
 #[derive(Debug, Serialize)]
 struct NetBenchReport {
     arch: BenchArch,
-    backend: BenchBackend,
+    backend: Backend,
     width: usize,
     height: usize,
     iters: usize,

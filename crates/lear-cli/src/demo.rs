@@ -12,7 +12,8 @@ use lear_localize::{InitPoses, LocalizeRequest, Model, ModelSource, RefineOption
 use lear_sim::{M3edWriter, SimConfig, preset, simulate};
 use rand::SeedableRng;
 
-use crate::bench_net::{BenchBackend as Backend, default_backend};
+use crate::bench_net::backend_arg;
+use lear_localize::Backend;
 
 /// The demo's seed: the default model's training and validation sequences use seeds below
 /// 1000 (scripts/train-default.sh), so this sequence is held out.
@@ -42,8 +43,8 @@ pub struct DemoArgs {
     /// Refinement passes per frame (as for `lear localize --passes`).
     #[arg(long, default_value_t = 1)]
     passes: usize,
-    /// Backend and device.
-    #[arg(long, value_enum, default_value_t = default_backend())]
+    /// Backend and device: flex, or tch / tch-cuda in a LibTorch build.
+    #[arg(long, value_parser = backend_arg, default_value_t = Backend::default())]
     backend: Backend,
 }
 

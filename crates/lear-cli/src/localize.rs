@@ -11,7 +11,8 @@ use lear_geom::{Perturbation, PerturbationRange, read_init_pose_csv_by_id};
 use lear_localize::report::{LocalizeSummary, summarise, write_outputs};
 use lear_localize::{InitPoses, LocalizeOutput, LocalizeRequest, LockOptions, Model, ModelSource, RefineOptions, localize, open_sequence};
 
-use crate::bench_net::{BenchBackend as Backend, default_backend};
+use crate::bench_net::backend_arg;
+use lear_localize::Backend;
 use crate::train::parse_size;
 
 /// Flags of `lear localize`.
@@ -91,8 +92,8 @@ pub struct LocalizeArgs {
     /// GT ids whose per-iteration flow and edge maps are drawn (comma-separated).
     #[arg(long, value_delimiter = ',')]
     pub figure_frames: Vec<usize>,
-    /// Backend and device.
-    #[arg(long, value_enum, default_value_t = default_backend())]
+    /// Backend and device: flex, or tch / tch-cuda in a LibTorch build.
+    #[arg(long, value_parser = backend_arg, default_value_t = Backend::default())]
     pub backend: Backend,
 }
 
@@ -257,7 +258,7 @@ pub struct ExportArgs {
 
 /// Runs `lear export`.
 pub fn run_export(args: ExportArgs) -> anyhow::Result<()> {
-    let device = default_backend().device();
+    let device = Backend::default().device();
     let dir = lear_localize::export_model(&args.checkpoint, &args.out, &args.trained_on, &device)?;
     println!("exported {} into {}", dir.display(), args.out.display());
     Ok(())

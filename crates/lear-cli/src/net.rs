@@ -30,13 +30,10 @@ pub struct ImportArgs {
     pub out: PathBuf,
 }
 
-/// The CPU device the import runs on (the weights are only copied, never computed with).
+/// The CPU device the import runs on (the weights are only copied, never computed with): the
+/// build's default backend, which is a CPU one.
 fn cpu_device() -> Device {
-    #[cfg(feature = "flex")]
-    return Device::flex();
-    #[cfg(all(not(feature = "flex"), feature = "tch"))]
-    #[allow(deprecated)] // burn-tch is deprecated in 0.22 but is our GPU path
-    return Device::libtorch();
+    lear_localize::Backend::default().device()
 }
 
 /// Runs `lear import`.

@@ -14,7 +14,8 @@ use lear_train::eval_run::{EvalRequest, run_eval};
 use lear_train::{Event, TrainConfig, train};
 
 // Training and evaluation run on the benchmarks' backends (one enum for the whole CLI).
-use crate::bench_net::{BenchBackend as Backend, default_backend};
+use crate::bench_net::backend_arg;
+use lear_localize::Backend;
 use lear_pnp::FlowMatchMode;
 
 /// Flags of `lear train`; each overrides the config key of the same name.
@@ -59,8 +60,8 @@ pub struct TrainArgs {
     /// that of `steps`; `--resume` continues): a long run split into sittings.
     #[arg(long)]
     stop_at: Option<usize>,
-    /// Backend and device.
-    #[arg(long, value_enum, default_value_t = default_backend())]
+    /// Backend and device: flex, or tch / tch-cuda in a LibTorch build.
+    #[arg(long, value_parser = backend_arg, default_value_t = Backend::default())]
     backend: Backend,
 }
 
@@ -231,8 +232,8 @@ pub struct EvalArgs {
     /// the GT flow's own size (what the network's EPE is read against).
     #[arg(long, conflicts_with = "gt_flow")]
     zero_flow: bool,
-    /// Backend and device.
-    #[arg(long, value_enum, default_value_t = default_backend())]
+    /// Backend and device: flex, or tch / tch-cuda in a LibTorch build.
+    #[arg(long, value_parser = backend_arg, default_value_t = Backend::default())]
     backend: Backend,
 }
 
@@ -295,8 +296,8 @@ pub struct BenchTrainArgs {
     /// Timed steps (the median is reported).
     #[arg(long, default_value_t = 3)]
     steps: usize,
-    /// Backend and device.
-    #[arg(long, value_enum, default_value_t = default_backend())]
+    /// Backend and device: flex, or tch / tch-cuda in a LibTorch build.
+    #[arg(long, value_parser = backend_arg, default_value_t = Backend::default())]
     backend: Backend,
 }
 
@@ -339,8 +340,8 @@ pub struct AblationArgs {
     /// The ablation file (lear-train's `AblationConfig`: `archs`, `out`, `[base]`).
     #[arg(long)]
     config: PathBuf,
-    /// Backend and device.
-    #[arg(long, value_enum, default_value_t = default_backend())]
+    /// Backend and device: flex, or tch / tch-cuda in a LibTorch build.
+    #[arg(long, value_parser = backend_arg, default_value_t = Backend::default())]
     backend: Backend,
 }
 

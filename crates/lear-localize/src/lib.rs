@@ -37,6 +37,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod backend;
 pub mod error;
 pub mod model;
 pub mod refine;
@@ -45,6 +46,7 @@ pub mod run;
 pub mod track;
 pub mod tum;
 
+pub use backend::Backend;
 pub use error::LocalizeError;
 pub use model::{Model, ModelCard, ModelSource, default_model_dir, export_model};
 pub use refine::{FrameInput, FrameRefiner, RefineOptions, Refined, refine_frame};

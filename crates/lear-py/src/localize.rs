@@ -17,31 +17,9 @@ use pyo3::types::{PyDict, PyDictMethods};
 use crate::convert::{camera_arg, events_arg, points_arg, pose_arg, pose_to_py};
 use crate::error::{Interrupt, lear_err, value_err};
 
-/// The device of a backend name.
+/// The device of a backend name (`ValueError` listing this build's backends).
 fn device(backend: &str) -> PyResult<Device> {
-    match backend {
-        #[cfg(feature = "flex")]
-        "flex" => Ok(Device::flex()),
-        #[cfg(feature = "tch")]
-        #[allow(deprecated)] // burn-tch is deprecated in 0.22 but is our LibTorch path
-        "tch" => Ok(Device::libtorch()),
-        #[cfg(feature = "tch")]
-        #[allow(deprecated)]
-        "tch-cuda" => Ok(Device::libtorch_cuda(0)),
-        other => Err(value_err(format!("backend {other:?}: this build has {}", built_backends().join(", ")))),
-    }
-}
-
-/// The backends this build has.
-fn built_backends() -> Vec<&'static str> {
-    let mut names = Vec::new();
-    if cfg!(feature = "flex") {
-        names.push("flex");
-    }
-    if cfg!(feature = "tch") {
-        names.extend(["tch", "tch-cuda"]);
-    }
-    names
+    backend.parse::<lear_localize::Backend>().map(lear_localize::Backend::device).map_err(value_err)
 }
 
 /// The model source of a Python argument: "default" or a path.
