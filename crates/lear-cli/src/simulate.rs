@@ -115,6 +115,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     let paths = &written.paths;
     tracing::info!(
         events = written.events,
+        right_events = written.right_events,
         frames = written.frames,
         map_points = written.map_points,
         poses = written.poses,

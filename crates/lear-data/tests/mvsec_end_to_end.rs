@@ -127,7 +127,7 @@ fn bad_mvsec_files_are_named() {
 }
 
 /// The undistortion agrees with OpenCV's own `cv2.fisheye.undistortImage(img, K, D, Knew=K)`
-/// (opencv-python-headless 5.1.0; `tests/fixtures/mvsec/make_undistort_fixture.py`) on a
+/// (opencv-python-headless 5.1.0.95; `tests/fixtures/mvsec/make_undistort_fixture.py`) on a
 /// 346×260 float image with MVSEC's indoor_flying calibration, at every 5th row and column
 /// (3 640 pixels). Measured on 2026-12-21: identical bit for bit; the test allows 1e-3 of the
 /// image's 0–150 range, for other OpenCV builds' f32 interpolation tables.

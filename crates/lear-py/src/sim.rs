@@ -89,6 +89,7 @@ pub fn simulate<'py>(
     dict.set_item("global_map", &written.paths.global_map)?;
     dict.set_item("preview", &written.preview)?;
     dict.set_item("events", written.events)?;
+    dict.set_item("right_events", written.right_events)?;
     dict.set_item("frames", written.frames)?;
     dict.set_item("map_points", written.map_points)?;
     dict.set_item("poses", written.poses)?;

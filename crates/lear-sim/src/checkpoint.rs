@@ -20,7 +20,7 @@ use crate::m3ed_writer::{ColumnsState, WriterState};
 use crate::sequence::EventLoopState;
 
 /// The `format` attribute of the files this version writes.
-const FORMAT: &str = "lear-sim checkpoint 1";
+const FORMAT: &str = "lear-sim checkpoint 2";
 
 /// Writes one camera's ESIM state and columns state under `group` (`/` or `/right`), its
 /// counters as attributes of the group.

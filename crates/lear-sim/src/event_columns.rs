@@ -93,8 +93,8 @@ impl EventColumns {
     }
 
     /// Reopens the columns of `camera` after the `state.events` events a checkpoint recorded
-    /// (later ones are cut off). Errors when they hold fewer, or other ones (their CRC-32
-    /// differs from the checkpoint's: a kill tore the file).
+    /// (later ones are cut off). Errors when they hold fewer, or other ones (their CRC-32 or the
+    /// last one's time differs from the checkpoint's: a kill tore the file).
     pub(crate) fn resume(data: &H5File, camera: &str, state: &ColumnsState) -> Result<EventColumns, WriteError> {
         let group = format!("/prophesee/{camera}");
         let rows = usize::try_from(state.events).unwrap_or(usize::MAX);
@@ -108,6 +108,14 @@ impl EventColumns {
             column_crc(data, &format!("{group}/t"), rows, i64::to_le_bytes)?,
             column_crc(data, &format!("{group}/p"), rows, i8::to_le_bytes)?,
         ];
+        let last = if rows == 0 { None } else { data.read_slice_1d::<i64>(&format!("{group}/t"), rows - 1, rows)?.first().copied() };
+        if last.unwrap_or(i64::MIN) != state.last_t_us {
+            return Err(WriteError::Io {
+                action: "resume",
+                path: data.path().to_path_buf(),
+                source: std::io::Error::other(format!("{group}: event {} is at {last:?} µs, the checkpoint says {} µs", rows.saturating_sub(1), state.last_t_us)),
+            });
+        }
         if found != state.crc32 {
             return Err(WriteError::Io {
                 action: "resume",

@@ -28,8 +28,10 @@ pub struct FolderOutput {
     pub paths: M3edPaths,
     /// The preview PNG, when the sequence has a preview frame.
     pub preview: Option<PathBuf>,
-    /// Events written.
+    /// Events written (the left camera's).
     pub events: u64,
+    /// Right-camera events written (0 without a right camera).
+    pub right_events: u64,
     /// Rendered frames.
     pub frames: u64,
     /// Points of the global map.
@@ -130,6 +132,10 @@ fn fits(c: &SimCheckpoint, config: &SimConfig) -> Result<(), String> {
     }
     if !(0..=duration_us).contains(&state.t_us) {
         return Err(format!("its time {} µs is outside the {} s run", state.t_us, config.seconds));
+    }
+    let gt_times = crate::trajectory::gt_times_us(duration_us).len();
+    if state.ts_event_index.len() > gt_times {
+        return Err(format!("it indexes {} GT times of the run's {gt_times}", state.ts_event_index.len()));
     }
     if state.event_count != c.writer.left.events {
         return Err(format!("its event loop counts {} events, its data file {}", state.event_count, c.writer.left.events));
@@ -252,6 +258,7 @@ pub fn simulate_to_folder(
         paths,
         preview,
         events: sequence.event_count,
+        right_events: sequence.right_event_count,
         frames: sequence.frame_count as u64,
         map_points: sequence.map.len(),
         poses: sequence.ts_us.len(),

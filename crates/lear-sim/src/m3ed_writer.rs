@@ -105,7 +105,8 @@ impl M3edWriter {
         let paths = M3edPaths::new(dir, seq);
         // Only this sequence's parts a killed run left: another sequence's in the same folder
         // may be a run to resume.
-        for part in [temp_path(&paths.data), temp_path(&paths.pose_gt)] {
+        let preview = dir.join(format!("{seq}_preview.png"));
+        for part in [temp_path(&paths.data), temp_path(&paths.pose_gt), temp_path(&paths.global_map), temp_path(&preview)] {
             match std::fs::remove_file(&part) {
                 Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(WriteError::Io { action: "remove", path: part, source: e }),
                 _ => {}
@@ -125,8 +126,8 @@ impl M3edWriter {
 
     /// Reopens the `<seq>_data.h5` part file a stopped or killed run left in `dir` and goes on
     /// after the events its checkpoint recorded (later ones are cut off). Errors when the part
-    /// file is missing or unreadable, or a camera's columns hold fewer events or end elsewhere
-    /// than the checkpoint says: then the run must start over.
+    /// file is missing or unreadable, or a camera's columns hold fewer events, or others (their
+    /// CRC-32 or last time differs from the checkpoint's): then the run must start over.
     pub fn resume(dir: &Path, seq: &str, description: &str, state: &WriterState) -> Result<M3edWriter, WriteError> {
         let paths = M3edPaths::new(dir, seq);
         let data = H5File::open_rw(temp_path(&paths.data))?;
