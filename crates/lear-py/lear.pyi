@@ -147,9 +147,10 @@ def simulate(
 
 class Localizer:
     """A trained LEAR or EVLoc network: ``model`` is "default", a model folder or file, or a
-    training checkpoint; ``backend`` "flex" (or "tch", "tch-cuda" in a LibTorch build)."""
+    training checkpoint; ``backend`` "flex" (or "tch", "tch-cuda" in a LibTorch build; None: the
+    build's default)."""
 
-    def __init__(self, model: str = "default", backend: str = "flex") -> None: ...
+    def __init__(self, model: str = "default", backend: Optional[str] = None) -> None: ...
     @property
     def arch(self) -> str: ...
     @property
@@ -185,7 +186,7 @@ def localize(
     passes: int = 1,
     camera: str = "left",
     name: Optional[str] = None,
-    backend: str = "flex",
+    backend: Optional[str] = None,
     size: Optional[Tuple[int, int]] = None,
     epe: bool = False,
     gt_flow: bool = False,

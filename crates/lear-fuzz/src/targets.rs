@@ -233,7 +233,7 @@ fn seed_bpk(dir: &Path) -> anyhow::Result<PathBuf> {
     Ok(path)
 }
 
-/// A small simulated M3ED-layout sequence (what `lear simulate` writes).
+/// A small simulated M3ED-layout sequence (what `lear simulate` writes), with both cameras.
 fn seed_m3ed(dir: &Path) -> anyhow::Result<lear_data::M3edFiles> {
     let config = lear_sim::SimConfig {
         seconds: 0.35,
@@ -241,21 +241,25 @@ fn seed_m3ed(dir: &Path) -> anyhow::Result<lear_data::M3edFiles> {
         height: 72,
         seed: 2,
         lidar: lear_sim::LidarConfig { columns: 128, beams: 16, ..lear_sim::LidarConfig::default() },
+        right_baseline_m: 0.12,
         ..lear_sim::SimConfig::default()
     };
-    let mut writer = lear_sim::M3edWriter::create(dir, "sim_fuzz", "lear-fuzz seed")?;
+    let mut writer = lear_sim::M3edWriter::create(dir, "sim_fuzz", "lear-fuzz seed")?.with_right_camera()?;
     let seq = lear_sim::simulate(&lear_sim::preset("indoor", 2)?, &config, &mut writer, &mut |_| {})?;
     writer.finish(&seq)?;
     Ok(lear_data::M3edFiles::named(dir, "sim_fuzz")?)
 }
 
+/// Two frames of each camera, as `lear prepare m3ed --camera left|right` builds them.
 fn read_m3ed(dir: &Path) -> Result<(), String> {
     use lear_data::FrameSource;
     let files = lear_data::M3edFiles::named(dir, "sim_fuzz").map_err(|e| e.to_string())?;
-    let sequence = lear_data::M3edSequence::open(files, lear_data::Camera::Left).map_err(|e| e.to_string())?;
-    let frames = lear_data::M3edFrames::new(sequence, lear_data::MapRange::Indoor, lear_data::EventFrameOptions::default());
-    for n in frames.frame_indices().into_iter().take(2) {
-        ok(frames.frame(n))?;
+    for camera in [lear_data::Camera::Left, lear_data::Camera::Right] {
+        let sequence = lear_data::M3edSequence::open(files.clone(), camera).map_err(|e| e.to_string())?;
+        let frames = lear_data::M3edFrames::new(sequence, lear_data::MapRange::Indoor, lear_data::EventFrameOptions::default());
+        for n in frames.frame_indices().into_iter().take(2) {
+            ok(frames.frame(n))?;
+        }
     }
     Ok(())
 }
@@ -454,7 +458,7 @@ fn readers() -> Vec<Target> {
         },
         Target {
             name: "m3ed-data-h5",
-            reader: "M3ED <seq>_data.h5 (events, calibration, ms_map_idx) + frames",
+            reader: "M3ED <seq>_data.h5 (both cameras' events, calibration, ms_map_idx) + frames",
             text: false,
             weight: 4, optional: false, hdf5: true,
             seed: |d| Ok(seed_m3ed(d)?.data),

@@ -17,9 +17,13 @@ use pyo3::types::{PyDict, PyDictMethods};
 use crate::convert::{camera_arg, events_arg, points_arg, pose_arg, pose_to_py};
 use crate::error::{Interrupt, lear_err, value_err};
 
-/// The device of a backend name (`ValueError` listing this build's backends).
-fn device(backend: &str) -> PyResult<Device> {
-    backend.parse::<lear_localize::Backend>().map(lear_localize::Backend::device).map_err(value_err)
+/// The device of a backend name, or of the build's default backend (`ValueError` listing this
+/// build's backends).
+fn device(backend: Option<&str>) -> PyResult<Device> {
+    match backend {
+        None => Ok(lear_localize::Backend::default().device()),
+        Some(name) => name.parse::<lear_localize::Backend>().map(lear_localize::Backend::device).map_err(value_err),
+    }
 }
 
 /// The model source of a Python argument: "default" or a path.
@@ -42,7 +46,8 @@ fn refine_options(iters: Option<usize>, flow2pose: &str, passes: usize, size: Op
 /// A trained network (LEAR or EVLoc) that refines an event camera's pose against a LiDAR map.
 /// `model`: "default" (the model shipped with lear; `LEAR_DEFAULT_MODEL` overrides where it is
 /// looked for), a model folder of `lear export`, a model file, or a training checkpoint or run
-/// folder. `backend`: "flex" (pure Rust, CPU), or "tch" / "tch-cuda" in a LibTorch build.
+/// folder. `backend`: "flex" (pure Rust, CPU), or "tch" / "tch-cuda" in a LibTorch build; None
+/// is the build's default (flex when it has it).
 #[pyclass(module = "lear", frozen)]
 pub struct Localizer {
     // Boxed: the network's buffers are 64-byte aligned, more than a Python object guarantees.
@@ -57,8 +62,8 @@ pub struct Localizer {
 #[pymethods]
 impl Localizer {
     #[new]
-    #[pyo3(signature = (model="default", backend="flex"))]
-    fn new(py: Python<'_>, model: &str, backend: &str) -> PyResult<Self> {
+    #[pyo3(signature = (model="default", backend=None))]
+    fn new(py: Python<'_>, model: &str, backend: Option<&str>) -> PyResult<Self> {
         let device = device(backend)?;
         let source = model_source(model);
         let loaded = py.detach(|| Model::load(&source, &device)).map_err(lear_err)?;
@@ -170,7 +175,7 @@ fn single_init(pose: &[f64]) -> PyResult<(usize, Perturbation)> {
 /// convergence probe, `figure_frames` the GT ids whose per-iteration figures are drawn.
 /// Returns `summary.json` as a dict.
 #[pyfunction]
-#[pyo3(signature = (sequence, out, model="default", init_poses=None, init_pose=None, track=false, seed=0, max_r_deg=5.0, max_t=0.5, iters=None, flow2pose="official", passes=1, camera="left", name=None, backend="flex", size=None, epe=false, gt_flow=false, probe_every=LockOptions::default().probe_every, probe_deg=LockOptions::default().probe_deg, probe_m=LockOptions::default().probe_m, max_contraction=LockOptions::default().max_contraction, figure_frames=Vec::new()))]
+#[pyo3(signature = (sequence, out, model="default", init_poses=None, init_pose=None, track=false, seed=0, max_r_deg=5.0, max_t=0.5, iters=None, flow2pose="official", passes=1, camera="left", name=None, backend=None, size=None, epe=false, gt_flow=false, probe_every=LockOptions::default().probe_every, probe_deg=LockOptions::default().probe_deg, probe_m=LockOptions::default().probe_m, max_contraction=LockOptions::default().max_contraction, figure_frames=Vec::new()))]
 #[allow(clippy::too_many_arguments)] // the flags of `lear localize`
 pub fn localize<'py>(
     py: Python<'py>,
@@ -188,7 +193,7 @@ pub fn localize<'py>(
     passes: usize,
     camera: &str,
     name: Option<String>,
-    backend: &str,
+    backend: Option<&str>,
     size: Option<(usize, usize)>,
     epe: bool,
     gt_flow: bool,
