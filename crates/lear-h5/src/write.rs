@@ -266,15 +266,20 @@ impl H5File {
         let mut shape = vec![0];
         shape.extend_from_slice(row_shape);
         let ds = self.build_dataset::<T>(object, &shape, opts, true)?;
-        Ok(Appender {
+        Ok(self.appender(ds, object, row_shape, 0))
+    }
+
+    /// The appender of `ds` (`object` of this file), after its first `rows` rows.
+    fn appender<T: H5Type>(&self, ds: hdf5::Dataset, object: &str, row_shape: &[usize], rows: usize) -> Appender<T> {
+        Appender {
             ds,
             file: self.path.clone(),
             object: object.to_owned(),
             row_shape: row_shape.to_vec(),
             row_len: row_shape.iter().product(),
-            rows: 0,
+            rows,
             _t: PhantomData,
-        })
+        }
     }
 
     /// Reopens a dataset made by [`H5File::create_appendable`] (a file opened with
@@ -315,15 +320,7 @@ impl H5File {
         kept.extend_from_slice(row_shape);
         ds.resize(kept.as_slice())
             .map_err(self.op_err(object, "cut the dataset back"))?;
-        Ok(Appender {
-            ds,
-            file: self.path.clone(),
-            object: object.to_owned(),
-            row_shape: row_shape.to_vec(),
-            row_len: row_shape.iter().product(),
-            rows,
-            _t: PhantomData,
-        })
+        Ok(self.appender(ds, object, row_shape, rows))
     }
 
     /// Writes a whole 1-D dataset in one go.

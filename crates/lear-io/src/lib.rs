@@ -110,7 +110,9 @@ pub fn remove_stale_parts(dir: &Path) -> io::Result<Vec<PathBuf>> {
     Ok(removed)
 }
 
-fn remove_if_present(path: &Path) -> io::Result<()> {
+/// Removes the file at `path` if there is one (a part a killed run left, say); an error other
+/// than "not found" names the file.
+pub fn remove_if_present(path: &Path) -> io::Result<()> {
     match std::fs::remove_file(path) {
         Err(e) if e.kind() != io::ErrorKind::NotFound => Err(with_path(e, "removing", path)),
         _ => Ok(()),

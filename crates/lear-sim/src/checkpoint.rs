@@ -22,11 +22,16 @@ use crate::sequence::EventLoopState;
 /// The `format` attribute of the files this version writes.
 const FORMAT: &str = "lear-sim checkpoint 2";
 
+/// `group/name`, for `/` too.
+fn member(group: &str, name: &str) -> String {
+    format!("{}/{name}", group.trim_end_matches('/'))
+}
+
 /// Writes one camera's ESIM state and columns state under `group` (`/` or `/right`), its
 /// counters as attributes of the group.
 fn write_camera(f: &H5File, group: &str, esim: &EsimState, columns: &ColumnsState, path: &Path) -> Result<(), CheckpointError> {
     let int = |v: u64, what: &str| i64::try_from(v).map_err(|_| CheckpointError::Invalid { path: path.to_path_buf(), what: format!("{what} does not fit an i64") });
-    let at = |name: &str| if group == "/" { format!("/{name}") } else { format!("{group}/{name}") };
+    let at = |name: &str| member(group, name);
     let none = DatasetOptions::default();
     f.create_group(group)?;
     for (name, value) in [
@@ -50,7 +55,7 @@ fn write_camera(f: &H5File, group: &str, esim: &EsimState, columns: &ColumnsStat
 
 /// Reads what [`write_camera`] wrote under `group`.
 fn read_camera(f: &H5File, group: &str, path: &Path) -> Result<(EsimState, ColumnsState), CheckpointError> {
-    let at = |name: &str| if group == "/" { format!("/{name}") } else { format!("{group}/{name}") };
+    let at = |name: &str| member(group, name);
     let int = |name: &str| f.attr_i64(group, name);
     let count = |name: &str| -> Result<u64, CheckpointError> {
         let v = int(name)?;

@@ -124,26 +124,15 @@ fn chain(e: &dyn std::error::Error) -> String {
 /// Whether a checkpoint's state fits a run of `config` (its per-pixel arrays, counters and
 /// cameras): what the settings fingerprint cannot promise for a damaged file.
 fn fits(c: &SimCheckpoint, config: &SimConfig) -> Result<(), String> {
-    let (state, pixels) = (&c.event_loop, config.width * config.height);
-    let duration_us = (config.seconds * 1e6).round() as i64;
-    let per_pixel = |esim: &crate::EsimState| [esim.reference.len(), esim.last_log.len(), esim.last_event_us.len()].iter().all(|&n| n == pixels);
-    if state.on_counts.len() != pixels || state.off_counts.len() != pixels || !per_pixel(&state.esim) {
-        return Err(format!("its per-pixel arrays are not {}×{} px", config.width, config.height));
-    }
-    if !(0..=duration_us).contains(&state.t_us) {
-        return Err(format!("its time {} µs is outside the {} s run", state.t_us, config.seconds));
-    }
-    let gt_times = crate::trajectory::gt_times_us(duration_us).len();
-    if state.ts_event_index.len() > gt_times {
-        return Err(format!("it indexes {} GT times of the run's {gt_times}", state.ts_event_index.len()));
-    }
+    let state = &c.event_loop;
+    state.check_fits(config)?;
     if state.event_count != c.writer.left.events {
         return Err(format!("its event loop counts {} events, its data file {}", state.event_count, c.writer.left.events));
     }
-    match (&state.right_esim, &c.writer.right) {
-        (None, None) if config.right_baseline_m == 0.0 => Ok(()),
-        (Some(esim), Some(right)) if config.right_baseline_m > 0.0 && per_pixel(esim) && right.events == state.right_event_count => Ok(()),
-        _ => Err("its right camera does not match the settings' or its own data".into()),
+    match &c.writer.right {
+        None if state.right_esim.is_none() => Ok(()),
+        Some(right) if state.right_esim.is_some() && right.events == state.right_event_count => Ok(()),
+        _ => Err("its right camera's event count does not match its data file's".into()),
     }
 }
 
@@ -241,10 +230,7 @@ pub fn simulate_to_folder(
     };
     // The checkpoint goes before the files are finished: a run killed while finishing them
     // starts over rather than resuming into a part file that already holds more than columns.
-    match std::fs::remove_file(&checkpoint_file) {
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(io(&checkpoint_file)(e)),
-        _ => {}
-    }
+    lear_io::remove_if_present(&checkpoint_file).map_err(io(&checkpoint_file))?;
     let paths = writer.finish(&sequence).map_err(FolderError::Write)?;
     let preview = match preview_image(&sequence) {
         Some(image) => {

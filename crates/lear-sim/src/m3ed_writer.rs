@@ -107,10 +107,7 @@ impl M3edWriter {
         // may be a run to resume.
         let preview = dir.join(format!("{seq}_preview.png"));
         for part in [temp_path(&paths.data), temp_path(&paths.pose_gt), temp_path(&paths.global_map), temp_path(&preview)] {
-            match std::fs::remove_file(&part) {
-                Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(WriteError::Io { action: "remove", path: part, source: e }),
-                _ => {}
-            }
+            lear_io::remove_if_present(&part).map_err(|source| WriteError::Io { action: "remove", path: part, source })?;
         }
         let data = H5File::create(temp_path(&paths.data))?;
         let left = EventColumns::create(&data, "left")?;

@@ -200,6 +200,33 @@ pub struct Sequence {
     pub preview: Option<Preview>,
 }
 
+impl EventLoopState {
+    /// Whether this state can belong to a run of `config` (what [`simulate_from`] checks before
+    /// going on from it): per-pixel arrays of its size, for both cameras' ESIM memory too; a
+    /// time within the run; no more GT times passed than the run has; a right-camera state
+    /// exactly when the run has a right camera. The error says what does not fit.
+    pub fn check_fits(&self, config: &SimConfig) -> Result<(), String> {
+        let pixels = config.width * config.height;
+        let duration_us = (config.seconds * 1e6).round() as i64;
+        let per_pixel = |esim: &EsimState| [esim.reference.len(), esim.last_log.len(), esim.last_event_us.len()].iter().all(|&n| n == pixels);
+        if self.on_counts.len() != pixels || self.off_counts.len() != pixels || !per_pixel(&self.esim) {
+            return Err(format!("its per-pixel arrays are not {}×{} px", config.width, config.height));
+        }
+        if !(0..=duration_us).contains(&self.t_us) {
+            return Err(format!("its time {} µs is outside the {} s run", self.t_us, config.seconds));
+        }
+        let gt_times = gt_times_us(duration_us).len();
+        if self.ts_event_index.len() > gt_times {
+            return Err(format!("it indexes {} GT times of the run's {gt_times}", self.ts_event_index.len()));
+        }
+        match (&self.right_esim, config.right_baseline_m > 0.0) {
+            (None, false) => Ok(()),
+            (Some(esim), true) if per_pixel(esim) => Ok(()),
+            _ => Err("its right camera does not match the settings'".into()),
+        }
+    }
+}
+
 impl SimConfig {
     /// Checks the settings; errors name the field.
     pub fn validate(&self) -> Result<(), SimError> {
@@ -298,15 +325,11 @@ pub fn simulate_from(
             (log, 0i64, dt_min_us)
         }
         Some(state) => {
+            state.check_fits(config).map_err(|why| SimError::Resume(format!("the state at {} µs: {why}", state.t_us)))?;
             let passed = state.ts_event_index.len();
-            if state.on_counts.len() != pixels || state.off_counts.len() != pixels || passed > ts_us.len() || !(0..=duration_us).contains(&state.t_us) {
-                return Err(SimError::Resume(format!("the checkpoint at {} µs does not fit a {} s, {}×{} px run", state.t_us, config.seconds, config.width, config.height)));
-            }
             esim.restore(state.esim).map_err(SimError::Resume)?;
-            match (right.as_mut(), state.right_esim) {
-                (Some((_, esim_right)), Some(saved)) => esim_right.restore(saved).map_err(SimError::Resume)?,
-                (None, None) => {}
-                _ => return Err(SimError::Resume("the checkpoint and the settings disagree on the right camera".into())),
+            if let (Some((_, esim_right)), Some(saved)) = (right.as_mut(), state.right_esim) {
+                esim_right.restore(saved).map_err(SimError::Resume)?;
             }
             right_event_count = state.right_event_count;
             ts_event_index = state.ts_event_index;
