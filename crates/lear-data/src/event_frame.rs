@@ -87,8 +87,7 @@ pub fn event_frame_with(
     if opts.window_us <= 0 {
         return Err(frame_err(format!("event window of {} µs", opts.window_us)));
     }
-    let range = reader.window_official(t_us, opts.window_us, opts.idx_cur_quirk)?;
-    let events = reader.read(range.clone())?;
+    let (range, events) = reader.read_window_official(t_us, opts.window_us, opts.idx_cur_quirk)?;
     if events.is_empty() {
         return Err(frame_err(format!("no events in the {} µs before t = {t_us} µs", opts.window_us)));
     }

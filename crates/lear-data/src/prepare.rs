@@ -119,7 +119,11 @@ pub fn prepare(frames: &dyn FrameSource, out_dir: &Path, threads: usize, progres
         .num_threads(threads)
         .build()
         .map_err(|e| DataError::Invalid { path: out.clone(), what: format!("cannot start {threads} threads: {e}") })?;
-    let built: Vec<bool> = pool.install(|| todo.par_iter().map(|&n| build(n)).collect::<Result<Vec<bool>>>())?;
+    // One frame per job: frames differ several-fold in events (and so in time), and rayon's
+    // default splitting hands each thread a few long runs of frames, so one thread could be left
+    // with the heavy end of the sequence while the other idles.
+    let built: Vec<bool> =
+        pool.install(|| todo.par_iter().with_max_len(1).map(|&n| build(n)).collect::<Result<Vec<bool>>>())?;
 
     let mut parts = Vec::new();
     let mut skipped = Vec::new();

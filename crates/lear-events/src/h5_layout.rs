@@ -237,6 +237,12 @@ impl H5EventReader {
     /// Reads events `[range.start, range.end)`, checking pixels against the declared size,
     /// polarities (0/1) and time order inside the range.
     pub fn read(&self, range: Range<usize>) -> Result<Events, EventsError> {
+        let t = self.read_t(range.clone())?;
+        self.read_with_t(range, t)
+    }
+
+    /// The timestamps (absolute µs) of events `range`, checked for time order.
+    fn read_t(&self, range: Range<usize>) -> Result<Vec<i64>, EventsError> {
         let path = self.path().to_path_buf();
         let mut t = self.file.read_slice_1d::<i64>(
             &format!("{}/t", self.prefix),
@@ -260,29 +266,48 @@ impl H5EventReader {
             };
             return Err(EventsError::Invalid { path, problem });
         }
+        Ok(t)
+    }
+
+    /// Events `range` from their timestamps `t` (of [`H5EventReader::read_t`]) and the other
+    /// three columns.
+    fn read_with_t(&self, range: Range<usize>, t: Vec<i64>) -> Result<Events, EventsError> {
         let x = self.col_u16("x", range.clone(), self.width)?;
         let y = self.col_u16("y", range.clone(), self.height)?;
-        let p_wide = self.file.read_slice_1d::<i64>(
-            &format!("{}/p", self.prefix),
-            range.start,
-            range.end,
-        )?;
-        let mut p = Vec::with_capacity(p_wide.len());
-        for (i, v) in p_wide.into_iter().enumerate() {
-            match v {
-                0 | 1 => p.push(v as u8),
-                _ => {
-                    return Err(EventsError::Invalid {
-                        path,
-                        problem: EventsProblem::Polarity {
-                            index: range.start + i,
-                            p: v,
-                        },
-                    });
-                }
-            }
-        }
+        let p = self.col_polarity(range)?;
         Ok(Events { t, x, y, p })
+    }
+
+    /// The polarity column of `range` as 0/1, read in its stored integer type (M3ED `i1`,
+    /// DSEC `u1`) and widened only when it is another one.
+    fn col_polarity(&self, range: Range<usize>) -> Result<Vec<u8>, EventsError> {
+        let name = format!("{}/p", self.prefix);
+        let bad = |index: usize, p: i64| EventsError::Invalid {
+            path: self.path().to_path_buf(),
+            problem: EventsProblem::Polarity { index, p },
+        };
+        let dtype = self.file.dtype(&name)?;
+        let p: Vec<u8> = match dtype {
+            DType::UInt(1) => self.file.read_slice_1d::<u8>(&name, range.start, range.end)?,
+            DType::Int(1) => {
+                let narrow = self.file.read_slice_1d::<i8>(&name, range.start, range.end)?;
+                narrow.into_iter().map(|v| v as u8).collect()
+            }
+            _ => {
+                let wide = self.file.read_slice_1d::<i64>(&name, range.start, range.end)?;
+                let mut p = Vec::with_capacity(wide.len());
+                for (i, v) in wide.into_iter().enumerate() {
+                    p.push(u8::try_from(v).map_err(|_| bad(range.start + i, v))?);
+                }
+                p
+            }
+        };
+        // An i1 of −1 became 255 above, and is reported as −1.
+        if let Some(i) = p.iter().position(|&v| v > 1) {
+            let stored = if dtype == DType::Int(1) { i64::from(p[i] as i8) } else { i64::from(p[i]) };
+            return Err(bad(range.start + i, stored));
+        }
+        Ok(p)
     }
 
     /// Streams `range` in chunks of `chunk_len` events (use a multiple of the file's chunk size,
@@ -373,9 +398,29 @@ impl H5EventReader {
             .first_at_or_after(t_cur_us.saturating_sub(window_us))?
             .saturating_sub(1);
         let hi = (self.first_at_or_after(t_cur_us)? + 1).min(self.len);
-        let t = self.read(lo..hi)?.t;
+        let t = self.read_t(lo..hi)?;
         let r = window::official(&t, t_cur_us, window_us, idx_cur_quirk);
         Ok(lo + r.start..lo + r.end)
+    }
+
+    /// The events of [`H5EventReader::window_official`]'s window, with its index range, each
+    /// column read once (the window is found on the timestamps read for the events).
+    pub fn read_window_official(
+        &self,
+        t_cur_us: i64,
+        window_us: i64,
+        idx_cur_quirk: bool,
+    ) -> Result<(Range<usize>, Events), EventsError> {
+        let lo = self
+            .first_at_or_after(t_cur_us.saturating_sub(window_us))?
+            .saturating_sub(1);
+        let hi = (self.first_at_or_after(t_cur_us)? + 1).min(self.len);
+        let mut t = self.read_t(lo..hi)?;
+        let r = window::official(&t, t_cur_us, window_us, idx_cur_quirk);
+        t.truncate(r.end);
+        t.drain(..r.start);
+        let range = lo + r.start..lo + r.end;
+        Ok((range.clone(), self.read_with_t(range, t)?))
     }
 }
 

@@ -99,6 +99,11 @@ fn m3ed_layout_reads_whole_windowed_and_streamed() {
     }
     let official = r.window_official(200_000, 100_000, true).unwrap();
     assert_eq!(official, window::official(&ev.t, 200_000, 100_000, true));
+    for (t_cur, quirk) in [(200_000, true), (200_000, false), (150, true), (10_000_000, true)] {
+        let (range, events) = r.read_window_official(t_cur, 100_000, quirk).unwrap();
+        assert_eq!(range, r.window_official(t_cur, 100_000, quirk).unwrap(), "{t_cur}");
+        assert_eq!(events, ev.slice(range.clone()).to_owned(), "{t_cur}");
+    }
     let mut streamed = Events::default();
     for chunk in r.chunks(7..r.len(), 40_000) {
         streamed.extend_from(chunk.unwrap().as_ref());
@@ -289,6 +294,23 @@ fn bad_files_give_clear_errors() {
             "{case}: streaming must fail too"
         );
     }
+    // Polarities in other integer types: M3ED's i1 holding −1, an i64 column holding 300.
+    let path = dir.path().join("bad_p_i1.h5");
+    let wide = dir.path().join("bad_p_i8.h5");
+    for (path, p) in [(&path, None), (&wide, Some([300i64, 1]))] {
+        let f = H5File::create(path).unwrap();
+        f.write_1d("/events/t", &[1u32, 2], &DatasetOptions::default()).unwrap();
+        f.write_1d("/events/x", &[1u16, 2], &DatasetOptions::default()).unwrap();
+        f.write_1d("/events/y", &[0u16, 0], &DatasetOptions::default()).unwrap();
+        match p {
+            None => f.write_1d("/events/p", &[1i8, -1], &DatasetOptions::default()).unwrap(),
+            Some(p) => f.write_1d("/events/p", &p, &DatasetOptions::default()).unwrap(),
+        }
+    }
+    let e = H5EventReader::open(&path, None).unwrap().read(0..2).unwrap_err().to_string();
+    assert!(e.contains("event 1") && e.contains("field `p` is -1"), "{e}");
+    let e = H5EventReader::open(&wide, None).unwrap().read(0..2).unwrap_err().to_string();
+    assert!(e.contains("event 0") && e.contains("field `p` is 300"), "{e}");
     // A writer refuses time going backwards across appends.
     let path = dir.path().join("w.h5");
     let mut w = H5EventWriter::create_m3ed(&path, "left", 1280, 720).unwrap();
