@@ -64,7 +64,7 @@ pub fn conv2d(
 /// docs/benchmarks.md "Networks"); anything else (training, LibTorch) uses burn's `Conv2d::forward`.
 pub fn forward(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
     #[cfg(feature = "flex")]
-    let x = match crate::flex_conv::try_conv2d(conv, x) {
+    let x = match crate::kernels::flex::conv::try_conv2d(conv, x) {
         Ok(y) => return y,
         Err(x) => x,
     };
@@ -76,12 +76,12 @@ pub fn forward(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
 /// place on the convolution's output; otherwise `relu(conv.forward(x))`.
 pub fn forward_relu(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
     #[cfg(feature = "flex")]
-    let x = match crate::flex_conv::try_conv2d_relu(conv, x) {
+    let x = match crate::kernels::flex::conv::try_conv2d_relu(conv, x) {
         Ok(y) => return y,
         Err(x) => x,
     };
     #[cfg(feature = "tch")]
-    let x = match crate::tch_conv::conv2d_relu(conv, x) {
+    let x = match crate::kernels::libtorch::conv::conv2d_relu(conv, x) {
         Ok(y) => return y,
         Err(x) => x,
     };

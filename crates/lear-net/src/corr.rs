@@ -24,7 +24,7 @@ pub struct CorrPyramid {
     /// [B·H·W, Σ_l H_l·W_l]: row = source pixel, then level l's targets row-major at `starts[l]`.
     flat: Tensor<2>,
     /// The same levels, one [B·H·W, H_l·W_l] matrix each, for LibTorch's native grid sampling
-    /// (`tch_lookup`; ~28 MB at EVLoc's size, kept only in builds with the `tch` feature).
+    /// (`kernels::libtorch::lookup`; ~28 MB at EVLoc's size, kept only in builds with the `tch` feature).
     #[cfg(feature = "tch")]
     levels: Vec<Tensor<2>>,
     sizes: Vec<[usize; 2]>,
@@ -99,25 +99,25 @@ impl CorrPyramid {
     /// that all samples of a (pixel, level) share. Differentiable in the volume and in `coords`.
     ///
     /// On plain f32 Flex tensors (inference) the same arithmetic runs as one loop
-    /// (`flex_lookup`), bit-identical to the tensor formulation; on LibTorch tensors (inference)
-    /// as LibTorch's native grid sampling (`tch_lookup`), as the official code does it.
+    /// (`kernels::flex::lookup`), bit-identical to the tensor formulation; on LibTorch tensors (inference)
+    /// as LibTorch's native grid sampling (`kernels::libtorch::lookup`), as the official code does it.
     pub fn lookup(&self, coords: Tensor<4>, radius: usize) -> Tensor<4> {
         #[cfg(feature = "flex")]
         let coords = {
-            let layout = crate::flex_lookup::PyramidLayout {
+            let layout = crate::kernels::flex::lookup::PyramidLayout {
                 sizes: &self.sizes,
                 starts: &self.starts,
                 batch: self.batch,
                 height: self.height,
                 width: self.width,
             };
-            match crate::flex_lookup::lookup(&layout, &self.flat, coords, radius) {
+            match crate::kernels::flex::lookup::lookup(&layout, &self.flat, coords, radius) {
                 Ok(window) => return window,
                 Err(coords) => coords,
             }
         };
         #[cfg(feature = "tch")]
-        let coords = match crate::tch_lookup::lookup(
+        let coords = match crate::kernels::libtorch::lookup::lookup(
             &self.levels,
             &self.sizes,
             [self.batch, self.height, self.width],

@@ -27,11 +27,11 @@
 //! Backend fast paths (private; inference only, i.e. tensors that are not on an autodiff
 //! device; training and every other case use the differentiable tensor formulation beside them,
 //! which the unit tests compare them with):
-//! - Flex (`flex` feature): `flex_conv` (tiled im2col + gemm convolution), `flex_gru` (the fused
-//!   SepConvGRU pass), `flex_lookup` (the correlation lookup, bit-identical), `flex_upsample`
-//!   (convex upsampling), all on `flex_tensor`'s plain-tensor helpers, [`conv::forward_relu`] (ReLU on each output tile); [`norm_act`] (norm + ReLU, residual + ReLU in one pass).
-//! - LibTorch (`tch` feature): `tch_conv` (convolution + in-place ReLU), `tch_lookup` (native grid sampling, as the official code),
-//!   `tch_gru` (in-place gate arithmetic), on `tch_tensor`'s helpers; [`norm_act`] (LibTorch's fused norm kernels).
+//! - Flex (`flex` feature): `kernels::flex::conv` (tiled im2col + gemm convolution), `kernels::flex::gru` (the fused
+//!   SepConvGRU pass), `kernels::flex::lookup` (the correlation lookup, bit-identical), `kernels::flex::upsample`
+//!   (convex upsampling), all on `kernels::flex::tensor`'s plain-tensor helpers, [`conv::forward_relu`] (ReLU on each output tile); [`norm_act`] (norm + ReLU, residual + ReLU in one pass).
+//! - LibTorch (`tch` feature): `kernels::libtorch::conv` (convolution + in-place ReLU), `kernels::libtorch::lookup` (native grid sampling, as the official code),
+//!   `kernels::libtorch::gru` (in-place gate arithmetic), on `kernels::libtorch::tensor`'s helpers; [`norm_act`] (LibTorch's fused norm kernels).
 //!
 //! The tiny EVLoc on the Flex CPU backend, one inference pass on a 64×48 depth input and event
 //! frame:
@@ -64,31 +64,14 @@ pub mod edge;
 pub mod error;
 pub mod evloc;
 pub mod extractor;
-#[cfg(feature = "flex")]
-mod flex_conv;
-#[cfg(feature = "flex")]
-mod flex_gru;
-#[cfg(feature = "flex")]
-mod flex_lookup;
-#[cfg(feature = "flex")]
-mod flex_tensor;
-#[cfg(feature = "flex")]
-mod flex_upsample;
 pub mod formula;
 pub mod fusion;
 pub mod gru_input;
 pub mod import;
+mod kernels;
 pub mod lear;
 pub mod norm_act;
 pub mod sampling;
-#[cfg(feature = "tch")]
-mod tch_conv;
-#[cfg(feature = "tch")]
-mod tch_gru;
-#[cfg(feature = "tch")]
-mod tch_lookup;
-#[cfg(feature = "tch")]
-mod tch_tensor;
 pub mod update;
 pub mod upsample;
 pub mod warp;

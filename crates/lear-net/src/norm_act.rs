@@ -89,7 +89,7 @@ mod flex {
     use burn::nn::norm::Normalization;
     use burn::tensor::Tensor;
 
-    use crate::flex_tensor::{contiguous_f32, fill_planes, from_vec, plain};
+    use crate::kernels::flex::tensor::{contiguous_f32, fill_planes, from_vec, plain};
     /// The Flex fast path, or `Err(x)` when it does not apply.
     pub(super) fn norm_relu(norm: &Normalization, x: Tensor<4>) -> Result<Tensor<4>, Tensor<4>> {
         let Some(fast) = FastNorm::of(norm) else {
@@ -191,7 +191,7 @@ mod libtorch {
     use burn::nn::norm::Normalization;
     use burn::tensor::Tensor;
 
-    use crate::tch_tensor::{from_tch, tch_of};
+    use crate::kernels::libtorch::tensor::{from_tch, tch_of};
 
     /// The LibTorch `ReLU(a + b)` (ReLU in place on the fresh sum), or `Err((a, b))`.
     #[allow(clippy::type_complexity)]

@@ -99,15 +99,15 @@ impl SepConvGRU {
 }
 
 /// One GRU pass `h ← h + z·(q − h)` with [z, r] = σ(gates ∗ [h, v] + offset),
-/// q = tanh(q ∗ [r·h, v] + offset); on plain f32 Flex tensors (inference) the fused `flex_gru`
-/// loop, on LibTorch tensors (inference) `tch_gru`'s in-place version.
+/// q = tanh(q ∗ [r·h, v] + offset); on plain f32 Flex tensors (inference) the fused `kernels::flex::gru`
+/// loop, on LibTorch tensors (inference) `kernels::libtorch::gru`'s in-place version.
 fn gru_pass(pass: &PassOperands, h: Tensor<4>, v: Tensor<4>) -> Tensor<4> {
     #[cfg(feature = "flex")]
-    if let Some(h) = crate::flex_gru::gru_pass(pass, &h, &v) {
+    if let Some(h) = crate::kernels::flex::gru::gru_pass(pass, &h, &v) {
         return h;
     }
     #[cfg(feature = "tch")]
-    if let Some(h) = crate::tch_gru::gru_pass(pass, &h, &v) {
+    if let Some(h) = crate::kernels::libtorch::gru::gru_pass(pass, &h, &v) {
         return h;
     }
     gru_pass_tensor_ops(pass, h, v)

@@ -10,10 +10,10 @@ use burn::tensor::ops::PadMode;
 /// the 3×3 neighbour, (a, b) the sub-pixel) → [N, 2, 8H, 8W] in full-resolution px: output
 /// pixel (8r + a, 8c + b) = Σ_k softmax_k(mask) · 8·flow(neighbour k of (r, c)), zero outside.
 ///
-/// On plain f32 Flex tensors (inference) this runs as two loops (`flex_upsample`).
+/// On plain f32 Flex tensors (inference) this runs as two loops (`kernels::flex::upsample`).
 pub fn convex_upsample(flow: Tensor<4>, mask: Tensor<4>) -> Tensor<4> {
     #[cfg(feature = "flex")]
-    if let Some(up) = crate::flex_upsample::convex_upsample(&flow, &mask) {
+    if let Some(up) = crate::kernels::flex::upsample::convex_upsample(&flow, &mask) {
         return up;
     }
     convex_upsample_tensor_ops(flow, mask)

@@ -10,7 +10,7 @@
 use burn::tensor::Tensor;
 use rayon::prelude::*;
 
-use crate::flex_tensor::{contiguous_f32, fill_planes, from_vec, plain};
+use crate::kernels::flex::tensor::{contiguous_f32, fill_planes, from_vec, plain};
 
 /// `convex_upsample(flow, mask)` on plain f32 Flex tensors, `None` for any other tensors or
 /// shapes (the caller runs the tensor formulation, which reports shape errors).

@@ -12,7 +12,7 @@
 use burn::tensor::Tensor;
 use rayon::prelude::*;
 
-use crate::flex_tensor::{contiguous_f32, fill_planes, from_vec, plain};
+use crate::kernels::flex::tensor::{contiguous_f32, fill_planes, from_vec, plain};
 
 /// The pyramid's layout, as [`CorrPyramid`](crate::CorrPyramid) stores it.
 pub(crate) struct PyramidLayout<'a> {

@@ -10,7 +10,7 @@ use burn::nn::PaddingConfig2d;
 use burn::nn::conv::Conv2d;
 use burn::tensor::Tensor;
 
-use crate::tch_tensor::{from_tch, tch_of};
+use crate::kernels::libtorch::tensor::{from_tch, tch_of};
 
 /// Symmetric padding (rows, cols) and stride of `conv`, if LibTorch's conv2d can express it
 /// (ungrouped, undilated, explicit symmetric or no padding).

@@ -11,7 +11,7 @@
 
 use burn::tensor::Tensor;
 
-use crate::tch_tensor::{from_tch, tch_of};
+use crate::kernels::libtorch::tensor::{from_tch, tch_of};
 
 /// The lookup of `coords` [B, 2, H, W] (x, y in 1/8 pixels) in the per-level correlation
 /// matrices `levels[l]` [B·H·W, H_l·W_l] of sizes `sizes`, radius `radius`:

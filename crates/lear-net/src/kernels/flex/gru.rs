@@ -15,8 +15,8 @@
 
 use burn::tensor::Tensor;
 
-use crate::flex_conv::try_conv2d_offset;
-use crate::flex_tensor::{contiguous_f32, fill_planes, from_vec, plain};
+use crate::kernels::flex::conv::try_conv2d_offset;
+use crate::kernels::flex::tensor::{contiguous_f32, fill_planes, from_vec, plain};
 use crate::gru_input::PassOperands;
 
 /// burn-flex's sigmoid: 1/(1 + e^−x) for x ≥ 0, e^x/(1 + e^x) below (no overflow either side).

@@ -12,7 +12,7 @@
 use burn::tensor::Tensor;
 
 use crate::gru_input::{Offset, PassOperands};
-use crate::tch_tensor::{from_tch, tch_of};
+use crate::kernels::libtorch::tensor::{from_tch, tch_of};
 
 /// `weight` ∗ `x` + `offset` (stride 1, symmetric `padding`) in LibTorch, the map offset added
 /// in place; `None` when an operand is not a plain LibTorch tensor.

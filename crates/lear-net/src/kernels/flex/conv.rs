@@ -21,7 +21,7 @@ use burn::nn::conv::Conv2d;
 use burn::tensor::Tensor;
 use rayon::prelude::*;
 
-use crate::flex_tensor::{contiguous_f32, fill_planes, from_vec, plain};
+use crate::kernels::flex::tensor::{contiguous_f32, fill_planes, from_vec, plain};
 use crate::gru_input::Offset;
 
 /// Upper bound on one im2col tile, in f32 elements (1 MiB): one tile per worker stays in L2
