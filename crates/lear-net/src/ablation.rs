@@ -87,7 +87,7 @@ impl BackboneEdge {
         };
         Ok(Self {
             edge_detector: EdgeDetectorConfig::new().init(device),
-            fnet_event: encoder(2, config.feature_dim, NormFn::Instance),
+            fnet_event: encoder(config.image_input.channels(), config.feature_dim, NormFn::Instance),
             fnet_lidar: encoder(depth_channels, config.feature_dim, NormFn::Instance),
             cnet: encoder(
                 depth_channels,
@@ -145,7 +145,7 @@ impl BackboneEdge {
         }
         let (image1, edge_prob) = self.guide(depth);
         let image1 = image1 * 2.0 - 1.0;
-        let image2 = event * 2.0 - 1.0;
+        let image2 = self.config.image_input.to_encoder(event);
         let f_d = self.fnet_lidar.forward(image1.clone());
         let f_ev = self.fnet_event.forward(image2);
         let cnet_out = self.cnet.forward(image1);

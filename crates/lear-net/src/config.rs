@@ -4,6 +4,9 @@
 //!
 //! Smaller values give models that train on a CPU; the defaults give exactly the official
 //! EVLoc/LEAR layer shapes, so official checkpoints import only with [`NetConfig::default`].
+//!
+//! The image the flow is estimated against is an event frame by default; with
+//! [`ImageInput::Rgb`] it is a standard camera's frame, the I2D-Loc comparison of the paper.
 
 use burn::config::Config;
 use burn::tensor::Tensor;
@@ -22,6 +25,7 @@ use crate::error::NetError;
 /// | `motion_flow_widths` | 128, 64 | `convf1`, `convf2` (§2.4) |
 /// | `motion_dim` | 128 | motion features incl. the 2 flow channels (`conv` gives 126) |
 /// | `head_dim` | 256 | hidden width of the flow head and the mask head (§2.4) |
+/// | `image_input` | event frame | what `fnet_event` encodes: a 2-channel event frame or an RGB frame |
 #[derive(Config, Debug, PartialEq)]
 pub struct NetConfig {
     /// BasicEncoder widths: stem and layer1, layer2 (1/4), layer3 (1/8).
@@ -54,6 +58,60 @@ pub struct NetConfig {
     /// Hidden width of the flow head and of the mask head.
     #[config(default = 256)]
     pub head_dim: usize,
+    /// The image beside the depth: [`ImageInput::Events`] (EVLoc, LEAR) or [`ImageInput::Rgb`]
+    /// (I2D-Loc, and LEAR on RGB). Model files written before this field load as `Events`.
+    #[config(default = "ImageInput::Events")]
+    pub image_input: ImageInput,
+}
+
+/// What the network's image encoder (`fnet_event`) takes beside the depth.
+#[derive(Config, Debug, Copy, PartialEq, Eq)]
+pub enum ImageInput {
+    /// LEAR's and EVLoc's event frame: 2 channels (ON, OFF) in [0, 1], mapped to 2x − 1 by the
+    /// network (§2.2).
+    Events,
+    /// A standard camera's frame: 3 channels (R, G, B) already normalised with ImageNet's mean
+    /// and standard deviation by the loader, and used as given: I2D-Loc's RAFT maps only the depth
+    /// to 2x − 1 (`core/raft.py` of EasonChen99/I2D-Loc), and its loader normalises the image
+    /// (lear-reference.md §7.3, `DatasetDSECRGB`).
+    Rgb,
+}
+
+impl ImageInput {
+    /// Channels of the image: 2 (events) or 3 (RGB).
+    pub fn channels(self) -> usize {
+        match self {
+            ImageInput::Events => 2,
+            ImageInput::Rgb => 3,
+        }
+    }
+
+    /// The image as the encoder sees it: an event frame mapped to 2x − 1, an RGB frame as is.
+    pub fn to_encoder(self, image: Tensor<4>) -> Tensor<4> {
+        match self {
+            ImageInput::Events => image * 2.0 - 1.0,
+            ImageInput::Rgb => image,
+        }
+    }
+
+    /// The word used in configuration files and model folders: `events` or `rgb`.
+    pub fn name(self) -> &'static str {
+        match self {
+            ImageInput::Events => "events",
+            ImageInput::Rgb => "rgb",
+        }
+    }
+}
+
+impl std::str::FromStr for ImageInput {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "events" => Ok(ImageInput::Events),
+            "rgb" => Ok(ImageInput::Rgb),
+            other => Err(format!("image input `{other}`: expected `events` or `rgb`")),
+        }
+    }
 }
 
 impl Default for NetConfig {
@@ -164,7 +222,8 @@ impl NetConfig {
     }
 
     /// Checks the network inputs of every architecture (EVLoc, LEAR, the ablations): `depth`
-    /// [B, 1, H, W] and `event` [B, 2, H, W] with the depth's B, H and W, the size accepted by
+    /// [B, 1, H, W] and `event` [B, C, H, W] (C = 2 for an event frame, 3 for RGB:
+    /// [`ImageInput::channels`]) with the depth's B, H and W, the size accepted by
     /// [`Self::check_input_size`].
     pub fn check_depth_event_inputs(
         &self,
@@ -179,11 +238,16 @@ impl NetConfig {
                 expected: "[B, 1, H, W]".into(),
             });
         }
-        if event.dims() != [b, 2, h, w] {
+        let channels = self.image_input.channels();
+        if event.dims() != [b, channels, h, w] {
+            let what = match self.image_input {
+                ImageInput::Events => "event frame",
+                ImageInput::Rgb => "RGB frame",
+            };
             return Err(NetError::InputShape {
                 field: "event",
                 shape: event.dims().to_vec(),
-                expected: format!("[{b}, 2, {h}, {w}] (the depth's batch and size)"),
+                expected: format!("[{b}, {channels}, {h}, {w}] (an {what} at the depth's batch and size)"),
             });
         }
         self.check_input_size("depth", h, w)
@@ -193,6 +257,32 @@ impl NetConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn image_inputs_and_configs_written_before_them() {
+        assert_eq!((ImageInput::Events.channels(), ImageInput::Rgb.channels()), (2, 3));
+        assert_eq!("rgb".parse::<ImageInput>(), Ok(ImageInput::Rgb));
+        assert_eq!("events".parse::<ImageInput>().map(ImageInput::name), Ok("events"));
+        assert!("grey".parse::<ImageInput>().unwrap_err().contains("`events` or `rgb`"));
+        let device = crate::test_device();
+        let x = Tensor::<4>::from_floats([[[[0.0, 0.25, 1.0]]]], &device);
+        let data = |t: Tensor<4>| t.into_data().try_to_vec::<f32>().unwrap();
+        assert_eq!(data(ImageInput::Events.to_encoder(x.clone())), [-1.0, -0.5, 1.0]);
+        assert_eq!(data(ImageInput::Rgb.to_encoder(x)), [0.0, 0.25, 1.0]);
+        // A configuration saved without the field (every model file before it) reads as
+        // events, alone (EVLoc) or nested (LEAR's `net`); one with it keeps it.
+        let rgb = NetConfig::tiny().with_image_input(ImageInput::Rgb);
+        let mut json: serde_json::Value = serde_json::from_str(&rgb.to_string()).unwrap();
+        assert_eq!(json["image_input"], "Rgb");
+        assert_eq!(crate::weights::config_from_json::<NetConfig>(&json.to_string()), Ok(rgb));
+        json.as_object_mut().unwrap().remove("image_input");
+        assert!(serde_json::from_value::<NetConfig>(json.clone()).is_err(), "burn's Config alone refuses it");
+        assert_eq!(crate::weights::config_from_json::<NetConfig>(&json.to_string()), Ok(NetConfig::tiny()));
+        let lear = crate::LearConfig::tiny();
+        let mut json: serde_json::Value = serde_json::from_str(&lear.to_string()).unwrap();
+        json["net"].as_object_mut().unwrap().remove("image_input");
+        assert_eq!(crate::weights::config_from_json::<crate::LearConfig>(&json.to_string()), Ok(lear));
+    }
 
     #[test]
     fn defaults_are_the_papers() {

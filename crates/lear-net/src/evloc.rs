@@ -28,7 +28,8 @@ use crate::upsample::convex_upsample;
 pub struct BackboneEvent {
     /// F_D: BasicEncoder(1 → feature_dim, instance) on the depth.
     pub fnet_lidar: BasicEncoder,
-    /// F_EV: BasicEncoder(2 → feature_dim, instance) on the event frame (separate weights).
+    /// F_EV: BasicEncoder(2 → feature_dim, instance) on the event frame (separate weights), or
+    /// BasicEncoder(3 → feature_dim) on an RGB frame ([`crate::ImageInput::Rgb`], I2D-Loc).
     pub fnet_event: BasicEncoder,
     /// Context: BasicEncoder(1 → hidden + context, batch) on the depth.
     pub cnet: BasicEncoder,
@@ -112,7 +113,7 @@ impl BackboneEvent {
         };
         Ok(Self {
             fnet_lidar: encoder(1, config.feature_dim, NormFn::Instance),
-            fnet_event: encoder(2, config.feature_dim, NormFn::Instance),
+            fnet_event: encoder(config.image_input.channels(), config.feature_dim, NormFn::Instance),
             cnet: encoder(1, config.hidden_dim + config.context_dim, NormFn::Batch),
             update_block: BasicUpdateBlock::new(config, device),
             config: config.clone(),
@@ -130,7 +131,7 @@ impl BackboneEvent {
     pub fn encode(&self, depth: Tensor<4>, event: Tensor<4>) -> Result<Encoded, NetError> {
         self.check_inputs(&depth, &event)?;
         let depth = depth * 2.0 - 1.0;
-        let event = event * 2.0 - 1.0;
+        let event = self.config.image_input.to_encoder(event);
         Ok(Encoded {
             f_d: self.fnet_lidar.forward(depth.clone()),
             f_ev: self.fnet_event.forward(event),
@@ -283,6 +284,29 @@ mod tests {
         // lear-reference.md §2.10, plus the running mean and variance of cnet's 1,440 BN channels,
         // which burn counts as parameters.
         assert_eq!(model.num_params(), 6_308_704 + 2 * 1_440);
+    }
+
+    #[test]
+    fn rgb_input_is_i2dlocs_encoder_on_the_unmapped_frame() {
+        let device = crate::test_device();
+        let rgb = NetConfig::tiny().with_image_input(crate::ImageInput::Rgb);
+        let model = BackboneEvent::new(&rgb, &device).unwrap();
+        let events = BackboneEvent::new(&NetConfig::tiny(), &device).unwrap();
+        // One more input channel in fnet_event's 7×7 stem (8 output channels in `tiny`).
+        assert_eq!(model.num_params(), events.num_params() + 7 * 7 * 8);
+        assert_eq!(
+            BackboneEvent::new(&NetConfig::default().with_image_input(crate::ImageInput::Rgb), &device).unwrap().num_params(),
+            6_308_704 + 2 * 1_440 + 7 * 7 * 64
+        );
+        let d = Tensor::<4>::random([1, 1, 32, 40], Distribution::Uniform(0.0, 1.0), &device);
+        // ImageNet-normalised values, some negative.
+        let image = Tensor::<4>::random([1, 3, 32, 40], Distribution::Uniform(-2.0, 2.5), &device);
+        let encoded = model.encode(d.clone(), image.clone()).unwrap();
+        let data = |t: Tensor<4>| t.into_data().try_to_vec::<f32>().unwrap();
+        assert_eq!(data(encoded.f_ev), data(model.fnet_event.forward(image)));
+        assert_eq!(model.forward(d.clone(), Tensor::zeros([1, 3, 32, 40], &device), 2, false).unwrap().flow_up.dims(), [1, 2, 32, 40]);
+        let err = model.forward(d, Tensor::zeros([1, 2, 32, 40], &device), 1, false).unwrap_err().to_string();
+        assert!(err.contains("[1, 3, 32, 40]") && err.contains("RGB frame"), "{err}");
     }
 
     #[test]

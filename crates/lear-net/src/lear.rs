@@ -140,7 +140,8 @@ impl EdgeUpdateBlock {
 pub struct BackboneEdgeFF {
     /// CFF depth encoder: F_D and the edge list.
     pub fnet_lidar: EncoderEdgeFusion,
-    /// F_EV: BasicEncoder(2 → feature_dim, instance).
+    /// F_EV: BasicEncoder(2 → feature_dim, instance), or 3 → feature_dim on an RGB frame
+    /// ([`crate::ImageInput::Rgb`]).
     pub fnet_event: BasicEncoder,
     /// Context: BasicEncoder(1 → hidden + context, batch) on the depth.
     pub cnet: BasicEncoder,
@@ -273,7 +274,7 @@ impl BackboneEdgeFF {
         };
         Ok(Self {
             fnet_lidar: EncoderEdgeFusion::new(net, config.edge_widths, device),
-            fnet_event: encoder(2, net.feature_dim, NormFn::Instance),
+            fnet_event: encoder(net.image_input.channels(), net.feature_dim, NormFn::Instance),
             cnet: encoder(1, net.hidden_dim + net.context_dim, NormFn::Batch),
             update_block: BasicUpdateBlock::new(net, device),
             edge_detector: DecoderEdgeConfig::new()
@@ -296,7 +297,7 @@ impl BackboneEdgeFF {
     pub fn encode(&self, depth: Tensor<4>, event: Tensor<4>) -> Result<LearEncoded, NetError> {
         self.check_inputs(&depth, &event)?;
         let depth = depth * 2.0 - 1.0;
-        let event = event * 2.0 - 1.0;
+        let event = self.config.net.image_input.to_encoder(event);
         let (f_d, edges) = self.fnet_lidar.forward(depth.clone());
         Ok(LearEncoded {
             f_d,
@@ -558,7 +559,7 @@ pub fn load_lear(path: &Path, device: &Device) -> Result<BackboneEdgeFF, NetErro
             "the file holds a `{arch}` model, not `{LEAR_ARCH}`"
         )));
     }
-    let config = LearConfig::load_binary(config_json.as_bytes())
+    let config: LearConfig = crate::weights::config_from_json(&config_json)
         .map_err(|e| load_err(format!("metadata `{CONFIG_KEY}`: {e}")))?;
     let model = BackboneEdgeFF::new(&config, device)?;
     load_into(model, path)

@@ -78,7 +78,7 @@ pub mod warp;
 pub mod weights;
 
 pub use ablation::{BackboneEdge, EdgeGuidance, EdgeGuidedOutput};
-pub use config::NetConfig;
+pub use config::{ImageInput, NetConfig};
 pub use corr::CorrPyramid;
 pub use edge::{
     DecoderEdge, DecoderEdgeConfig, EdgeDetector, EdgeDetectorConfig, EdgeFeatures,

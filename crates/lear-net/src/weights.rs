@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use burn::config::{Config, config_to_json};
+use burn::config::config_to_json;
 use burn::module::Module;
 use burn::store::burn_pack::Reader;
 use burn::store::{BurnpackStore, ModuleSnapshot};
@@ -64,6 +64,23 @@ pub fn read_header(path: &Path) -> Result<(String, String), NetError> {
         })
     };
     Ok((get(ARCH_KEY)?, get(CONFIG_KEY)?))
+}
+
+/// A model configuration from the JSON of a model file's header. Files written before
+/// [`NetConfig::image_input`] existed hold no such key (burn's `Config` would refuse them); every
+/// NetConfig object without it (top level for EVLoc, `net` for LEAR) reads as an event frame.
+pub fn config_from_json<C: burn::config::Config>(json: &str) -> Result<C, String> {
+    fn default_image_input(value: &mut serde_json::Value) {
+        if let serde_json::Value::Object(map) = value {
+            if map.contains_key("encoder_widths") && !map.contains_key("image_input") {
+                map.insert("image_input".into(), serde_json::Value::String("Events".into()));
+            }
+            map.values_mut().for_each(default_image_input);
+        }
+    }
+    let mut value: serde_json::Value = serde_json::from_str(json).map_err(|e| e.to_string())?;
+    default_image_input(&mut value);
+    serde_json::from_value(value).map_err(|e| e.to_string())
 }
 
 /// Checks that every float parameter of `model`, loaded from `path`, is finite: a NaN or ∞ in
@@ -143,7 +160,7 @@ pub fn load_evloc(path: &Path, device: &Device) -> Result<BackboneEvent, NetErro
             "the file holds a `{arch}` model, not `evloc`"
         )));
     }
-    let config = NetConfig::load_binary(config_json.as_bytes())
+    let config: NetConfig = config_from_json(&config_json)
         .map_err(|e| load_err(format!("metadata `{CONFIG_KEY}`: {e}")))?;
     let model = BackboneEvent::new(&config, device)?;
     load_into(model, path)

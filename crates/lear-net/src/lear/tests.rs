@@ -181,3 +181,19 @@ fn save_load_round_trip_keeps_weights_and_config() {
         "{err}"
     );
 }
+
+#[test]
+fn lear_on_rgb_encodes_the_unmapped_three_channel_frame() {
+    let device = crate::test_device();
+    let mut config = LearConfig::tiny();
+    config.net = config.net.with_image_input(crate::ImageInput::Rgb);
+    let model = BackboneEdgeFF::new(&config, &device).unwrap();
+    let events = BackboneEdgeFF::new(&LearConfig::tiny(), &device).unwrap();
+    assert_eq!(model.num_params(), events.num_params() + 7 * 7 * config.net.encoder_widths[0]);
+    let d = Tensor::<4>::random([1, 1, 32, 48], Distribution::Uniform(0.0, 1.0), &device);
+    let image = Tensor::<4>::random([1, 3, 32, 48], Distribution::Uniform(-2.0, 2.5), &device);
+    let out = model.forward(d.clone(), image, 2, false).unwrap();
+    assert_eq!((out.flow_up.dims(), out.edge_prob.dims()), ([1, 2, 32, 48], [1, 1, 32, 48]));
+    let err = model.forward(d, Tensor::zeros([1, 2, 32, 48], &device), 1, false).unwrap_err().to_string();
+    assert!(err.contains("RGB frame"), "{err}");
+}
