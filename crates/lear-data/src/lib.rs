@@ -14,6 +14,8 @@
 //! - [`frame`]: [`Frame`], one GT pose with its local map and event frame; [`M3edFrames`].
 //! - [`sample`]: [`Sample`], a frame plus an initial pose: the cropped inputs and GT (§4).
 //! - [`augment`]: the mirror and roll augmentation (§7.2).
+//! - [`rgb`]: a standard camera's frame for the RGB peer: read, half size, colour jitter, ImageNet
+//!   normalisation (§7.3, `DatasetDSECRGB`).
 //! - [`prepared`]: the prepared-dataset format, one HDF5 file per sequence and camera.
 //! - [`prepare`](mod@prepare): `lear prepare`'s parallel, resumable work on a sequence.
 //! - [`description`]: the TOML dataset description (sequences, margins, splits).
@@ -68,6 +70,7 @@ pub mod mvsec;
 pub mod official;
 pub mod prepare;
 pub mod prepared;
+pub mod rgb;
 pub mod sample;
 
 pub use dataset::{Dataset, FrameRef, Split};

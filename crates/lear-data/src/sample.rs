@@ -166,7 +166,7 @@ pub fn build_sample(frame: &Frame, perturbation: &Perturbation, crop: CropWindow
         camera: crop.camera(&camera),
         perturbation: *perturbation,
         cam_from_cam0: frame.cam_from_cam0,
-        event_input: crop_frame(&events, &crop).map_err(|e| bad(e))?,
+        event_input: crop_frame(&events, &crop).map_err(bad)?,
         depth_input,
         gt,
     })

@@ -61,7 +61,7 @@ fn column_crc<T: lear_h5::H5Type + Copy, const N: usize>(data: &H5File, object: 
 
 impl EventColumns {
     fn with(group: String, [x, y]: [Appender<u16>; 2], t: Appender<i64>, p: Appender<i8>, state: ColumnsState) -> EventColumns {
-        let crc = state.crc32.map(|c| crc32fast::Hasher::new_with_initial(c));
+        let crc = state.crc32.map(crc32fast::Hasher::new_with_initial);
         EventColumns {
             group,
             x,
