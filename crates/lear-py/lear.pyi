@@ -139,8 +139,11 @@ def simulate(
     config: Optional[Path] = None,
     checkpoint_every_s: float = 30.0,
     right_baseline_m: Optional[float] = None,
+    standard_camera_hz: Optional[float] = None,
+    low_light: bool = False,
 ) -> dict:
-    """A synthetic sequence in the M3ED layout (``lear simulate``); the paths and counts, and
+    """A synthetic sequence in the M3ED layout (``lear simulate``; ``standard_camera_hz`` adds a
+    frame camera, M3ED's ``/ovc/rgb``, ``low_light`` dims it); the paths and counts, and
     ``resumed_at_s`` (the simulated time it went on from, or None) and ``discarded_checkpoint``
     (why a checkpoint found was not used, or None). A run stopped by Ctrl-C goes on from its
     checkpoint when called again with the same arguments."""

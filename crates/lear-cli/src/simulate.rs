@@ -43,6 +43,13 @@ pub struct SimulateArgs {
     /// Add shot (1 Hz) and leak (0.1 Hz) noise per pixel.
     #[arg(long)]
     noise: bool,
+    /// A standard (frame) camera beside the event camera at this frame rate, Hz (M3ED's OVC RGB
+    /// camera, `/ovc/rgb`; its other settings: `[standard_camera]` of `--config`) [default: none].
+    #[arg(long)]
+    standard_camera_hz: Option<f64>,
+    /// The standard camera in low light: a twentieth of the light at gain 20, a 20 ms exposure.
+    #[arg(long, requires = "standard_camera_hz")]
+    low_light: bool,
     /// TOML file of simulator settings (the keys of `resolved.toml`); flags override it.
     #[arg(long)]
     config: Option<PathBuf>,
@@ -87,6 +94,12 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     }
     if args.noise {
         config.esim = config.esim.with_noise();
+    }
+    if let Some(v) = args.standard_camera_hz {
+        config.standard_camera.rate_hz = v;
+    }
+    if args.low_light {
+        config.standard_camera = config.standard_camera.low_light();
     }
     config.validate().context("checking the simulator settings")?;
     let scene = match &args.scene {

@@ -15,7 +15,9 @@ use crate::error::{Interrupt, lear_err, value_err};
 /// TOML file `scene`, for `seconds` of an event camera of `width × height` px (defaults: the
 /// simulator's, or those of the settings file `config`), `noise` adds the sensor's noise
 /// events, `right_baseline_m` adds a right event camera that many metres to the right (M3ED's
-/// stereo layout). Writes `<name>_data.h5`, `<name>_pose_gt.h5`, `<name>_global.pcd` (M3ED layout),
+/// stereo layout), `standard_camera_hz` a standard (frame) camera at that rate (M3ED's OVC RGB
+/// camera, `/ovc/rgb`), `low_light` puts it in low light (a twentieth of the light at gain 20, a
+/// 20 ms exposure). Writes `<name>_data.h5`, `<name>_pose_gt.h5`, `<name>_global.pcd` (M3ED layout),
 /// the scene, the resolved settings and a preview PNG, each atomically; `name` defaults to
 /// `sim_<scene>_<seed>`. Runs without the GIL; Ctrl-C stops it (KeyboardInterrupt) and leaves
 /// none of the sequence's files (events, poses, map, preview) under a final name, but a
@@ -24,7 +26,7 @@ use crate::error::{Interrupt, lear_err, value_err};
 /// the checkpoint it went on from, None when it started afresh) and `discarded_checkpoint`
 /// (why a checkpoint it found was not used, or None).
 #[pyfunction]
-#[pyo3(signature = (out, preset="indoor", seconds=None, seed=None, width=None, height=None, noise=false, scene=None, name=None, config=None, checkpoint_every_s=30.0, right_baseline_m=None))]
+#[pyo3(signature = (out, preset="indoor", seconds=None, seed=None, width=None, height=None, noise=false, scene=None, name=None, config=None, checkpoint_every_s=30.0, right_baseline_m=None, standard_camera_hz=None, low_light=false))]
 #[allow(clippy::too_many_arguments)] // the flags of `lear simulate`
 pub fn simulate<'py>(
     py: Python<'py>,
@@ -40,6 +42,8 @@ pub fn simulate<'py>(
     config: Option<PathBuf>,
     checkpoint_every_s: f64,
     right_baseline_m: Option<f64>,
+    standard_camera_hz: Option<f64>,
+    low_light: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     if !(checkpoint_every_s.is_finite() && checkpoint_every_s >= 0.0) {
         return Err(value_err(format!("checkpoint_every_s = {checkpoint_every_s} is not a duration in seconds (≥ 0)")));
@@ -69,6 +73,15 @@ pub fn simulate<'py>(
     }
     if noise {
         settings.esim = settings.esim.with_noise();
+    }
+    if let Some(v) = standard_camera_hz {
+        settings.standard_camera.rate_hz = v;
+    }
+    if low_light {
+        if !settings.standard_camera.enabled() {
+            return Err(value_err("low_light needs a standard camera (standard_camera_hz)".to_owned()));
+        }
+        settings.standard_camera = settings.standard_camera.low_light();
     }
     let world = match &scene {
         Some(path) => Scene::from_file(path).map_err(lear_err)?,

@@ -94,6 +94,10 @@ impl EventSink for CheckpointingSink<'_> {
         self.writer.push_right(events)
     }
 
+    fn push_standard_frame(&mut self, t_us: i64, rgb: &[u8]) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+        self.writer.push_standard_frame(t_us, rgb)
+    }
+
     fn checkpoint_due(&mut self, _t_us: i64) -> bool {
         self.stop.get() || self.last.elapsed() >= self.every
     }
@@ -195,7 +199,7 @@ pub fn simulate_to_folder(
     let checkpoint_file = checkpoint_path(out, name);
     let resume = resume_point(out, name, &description, &checkpoint_file, &fingerprint, config);
     let discarded_checkpoint = resume.as_ref().err().map(|why| format!("{}: {why}", checkpoint_file.display()));
-    let (mut writer, resume) = match resume.ok().flatten() {
+    let (writer, resume) = match resume.ok().flatten() {
         Some((writer, state)) => (writer, Some(state)),
         None => {
             let writer = M3edWriter::create(out, name, &description).map_err(FolderError::Write)?;
@@ -203,6 +207,7 @@ pub fn simulate_to_folder(
             (writer, None)
         }
     };
+    let mut writer = if config.standard_camera.enabled() { writer.with_standard_camera(config.width, config.height) } else { writer };
     let resumed_at_us = resume.as_ref().map(|state| state.t_us);
     let (stop, stopped) = (Cell::new(false), Cell::new(false));
     let sequence = {
@@ -301,6 +306,12 @@ mod tests {
             out.push(format!("{camera} p {:?}", f.read_1d::<i8>(&format!("{column}/p")).unwrap()));
             out.push(format!("{camera} ms {:?}", f.read_1d::<u64>(&format!("{column}/ms_map_idx")).unwrap()));
         }
+        if f.exists("/ovc") {
+            let frames = f.shape("/ovc/rgb/data").unwrap()[0];
+            out.push(format!("ovc rgb {:?}", f.read_rows::<u8>("/ovc/rgb/data", 0, frames).unwrap()));
+            out.push(format!("ovc ts {:?}", f.read_1d::<i64>("/ovc/ts").unwrap()));
+            out.push(format!("ovc index {:?}", f.read_1d::<u64>("/ovc/ts_map_prophesee_left_t").unwrap()));
+        }
         out.push(format!("{:?}", std::fs::read(&paths.pose_gt).unwrap()));
         out.push(format!("{:?}", std::fs::read(&paths.global_map).unwrap()));
         out
@@ -309,12 +320,15 @@ mod tests {
     #[test]
     fn a_stopped_run_goes_on_from_its_checkpoint_to_the_files_of_an_uninterrupted_one() {
         let scene = preset("indoor", 2).unwrap();
-        // Stereo, with noise: every piece of state a resume must restore.
-        let config = SimConfig { seed: 2, esim: crate::EsimConfig::default().with_noise(), right_baseline_m: 0.2, ..tiny() };
+        // Stereo, with noise and a standard camera: every piece of state a resume must restore,
+        // and the frames made after the event loop.
+        let standard_camera = crate::StandardCameraConfig { rate_hz: 25.0, ..Default::default() };
+        let config = SimConfig { seed: 2, esim: crate::EsimConfig::default().with_noise(), right_baseline_m: 0.2, standard_camera, ..tiny() };
         let whole = tempfile::tempdir().unwrap();
         let uninterrupted = simulate_to_folder(whole.path(), "seq", &scene, &config, Duration::MAX, &mut |_| ControlFlow::Continue(())).unwrap();
         assert!(uninterrupted.resumed_at_us.is_none() && !checkpoint_path(whole.path(), "seq").exists());
         assert!(contents(&uninterrupted.paths).iter().any(|c| c.starts_with("right t [")), "no right camera written");
+        assert!(contents(&uninterrupted.paths).iter().any(|c| c.starts_with("ovc rgb [")), "no standard camera written");
 
         // Stopped twice, at different points, with a checkpoint after every frame; then finished.
         let dir = tempfile::tempdir().unwrap();

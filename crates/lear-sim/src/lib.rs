@@ -10,6 +10,8 @@
 //! - [`rig`]: the EVK4-like camera and the camera–LiDAR extrinsic (§1.2).
 //! - [`render`]: rayon-parallel ray casting of intensity and depth (§5.4).
 //! - [`esim`]: the ESIM-style event simulator on log intensity (§5.1–§5.3).
+//! - [`standard_camera`]: a frame camera beside the event camera (exposure blur, gain, noise),
+//!   M3ED's OVC RGB camera.
 //! - [`lidar`]: the spinning LiDAR and the global map in L0: per-sweep voxel grids, concatenated (§1.5, §5.5).
 //! - [`sequence`]: one whole sequence: adaptive frame sampling, events, LiDAR map, GT poses (§5.6).
 //! - [`m3ed_writer`]: the `<seq>_data.h5`, `<seq>_pose_gt.h5`, `<seq>_global.pcd` files (§1).
@@ -57,6 +59,7 @@ pub mod render;
 pub mod rig;
 pub mod scene;
 pub mod sequence;
+pub mod standard_camera;
 pub mod texture;
 pub mod trajectory;
 
@@ -70,6 +73,7 @@ pub use presets::{PRESETS, preset};
 pub use preview::preview_image;
 pub use render::{Frame, RenderOptions, Renderer};
 pub use rig::Rig;
+pub use standard_camera::StandardCameraConfig;
 pub use sequence::{EventLoopState, EventSink, Preview, SamplingConfig, Sequence, SimConfig, SimError, simulate, simulate_from};
 pub use scene::{Light, Primitive, Region, Scene, SceneError};
 pub use texture::Texture;

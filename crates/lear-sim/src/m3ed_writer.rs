@@ -5,7 +5,11 @@
 //!   `/prophesee/left/calib/*` (pinhole, radtan with zero coefficients, intrinsics, resolution,
 //!   `T_to_prophesee_left` = I) and `/ouster/calib/T_to_prophesee_left` (= `cam_from_lidar`);
 //!   in a stereo run also `/prophesee/right/...`, the same with `T_to_prophesee_left` =
-//!   `left_from_right`.
+//!   `left_from_right`; with a standard camera (`crate::standard_camera`) M3ED's OVC RGB camera:
+//!   `/ovc/rgb/data` (u1, M×H×W×3, one LZF chunk per frame, appended), `/ovc/ts` (i8, µs, LZF),
+//!   `/ovc/ts_map_prophesee_left_t` (u8, the first left event with t ≥ each frame time) and
+//!   `/ovc/rgb/calib/*` (the event camera's intrinsics, `T_to_prophesee_left` =
+//!   `left_from_standard`).
 //! - `<seq>_pose_gt.h5`: `Ln_T_L0`, `Cn_T_C0` (f8, K×4×4), `ts` (i8), `ts_map_prophesee_left`
 //!   (u8), contiguous, no filter.
 //! - `<seq>_global.pcd`: binary PCD, `x y z intensity normal_x normal_y normal_z curvature`, F4,
@@ -95,6 +99,15 @@ pub struct M3edWriter {
     data: H5File,
     left: EventColumns,
     right: Option<EventColumns>,
+    standard: Option<StandardFrames>,
+}
+
+/// The standard camera's frames as they are appended (`/ovc/rgb/data` is made at the first).
+struct StandardFrames {
+    data: Option<lear_h5::Appender<u8>>,
+    width: usize,
+    height: usize,
+    ts_us: Vec<i64>,
 }
 
 impl M3edWriter {
@@ -111,7 +124,15 @@ impl M3edWriter {
         }
         let data = H5File::create(temp_path(&paths.data))?;
         let left = EventColumns::create(&data, "left")?;
-        Ok(M3edWriter { paths, description: description.into(), data, left, right: None })
+        Ok(M3edWriter { paths, description: description.into(), data, left, right: None, standard: None })
+    }
+
+    /// Takes the standard camera's `width × height` frames, which come through
+    /// [`EventSink::push_standard_frame`] after the events (a resumed writer too: the frames are
+    /// made after the event loop, so no checkpoint holds any).
+    pub fn with_standard_camera(mut self, width: usize, height: usize) -> M3edWriter {
+        self.standard = Some(StandardFrames { data: None, width, height, ts_us: Vec::new() });
+        self
     }
 
     /// Adds the right camera's columns (`/prophesee/right`) for a stereo run, whose events
@@ -128,9 +149,18 @@ impl M3edWriter {
     pub fn resume(dir: &Path, seq: &str, description: &str, state: &WriterState) -> Result<M3edWriter, WriteError> {
         let paths = M3edPaths::new(dir, seq);
         let data = H5File::open_rw(temp_path(&paths.data))?;
+        // Standard-camera frames are written after the event loop: a part file holding some is
+        // one a kill stopped after the checkpoint, not one to append to.
+        if data.exists("/ovc") {
+            return Err(WriteError::Io {
+                action: "resume",
+                path: temp_path(&paths.data),
+                source: std::io::Error::other("it holds standard-camera frames written after its checkpoint"),
+            });
+        }
         let left = EventColumns::resume(&data, "left", &state.left)?;
         let right = state.right.as_ref().map(|r| EventColumns::resume(&data, "right", r)).transpose()?;
-        Ok(M3edWriter { paths, description: description.into(), data, left, right })
+        Ok(M3edWriter { paths, description: description.into(), data, left, right, standard: None })
     }
 
     /// Writes every buffered event and flushes the file, so that all events pushed so far are
@@ -153,7 +183,7 @@ impl M3edWriter {
     /// moves all three files into place.
     pub fn finish(self, seq: &Sequence) -> Result<M3edPaths, WriteError> {
         let none = DatasetOptions::default();
-        let M3edWriter { paths, description, data, left, right } = self;
+        let M3edWriter { paths, description, data, left, right, standard } = self;
         let d = &data;
         let cam = &seq.rig.camera;
         let calib = |camera: &str, to_left: &Isometry3<f64>| -> Result<(), WriteError> {
@@ -167,8 +197,31 @@ impl M3edWriter {
             d.write_nd(&format!("{g}/T_to_prophesee_left"), &[4, 4], &matrix(to_left), &none)?;
             Ok(())
         };
+        let left_events = left.state();
         left.finish(d)?;
         calib("left", &Isometry3::identity())?;
+        match (standard, seq.rig.left_from_standard) {
+            (Some(standard), Some(left_from_standard)) => {
+                drop(standard.data);
+                if standard.ts_us.is_empty() {
+                    d.write_nd::<u8>("/ovc/rgb/data", &[0, standard.height, standard.width, 3], &[], &none)?;
+                }
+                let lzf = DatasetOptions::chunked(40_000, lear_h5::Compression::Lzf);
+                d.write_1d("/ovc/ts", &standard.ts_us, &lzf)?;
+                let index = first_events_at(d, &left_events, &standard.ts_us)?;
+                d.write_1d("/ovc/ts_map_prophesee_left_t", &index, &none)?;
+                let g = "/ovc/rgb/calib";
+                d.create_group(g)?;
+                d.write_string(&format!("{g}/camera_model"), "pinhole")?;
+                d.write_string(&format!("{g}/distortion_model"), "radtan")?;
+                d.write_1d(&format!("{g}/distortion_coeffs"), &[0.0f64; 4], &none)?;
+                d.write_1d(&format!("{g}/intrinsics"), &[cam.fx, cam.fy, cam.cx, cam.cy], &none)?;
+                d.write_1d(&format!("{g}/resolution"), &[cam.width as i64, cam.height as i64], &none)?;
+                d.write_nd(&format!("{g}/T_to_prophesee_left"), &[4, 4], &matrix(&left_from_standard), &none)?;
+            }
+            (None, None) => {}
+            _ => return Err(WriteError::Io { action: "write", path: temp_path(&paths.data), source: std::io::Error::other("the writer's standard camera and the rig's disagree") }),
+        }
         match (right, seq.rig.left_from_right) {
             (Some(right), Some(left_from_right)) => {
                 right.finish(d)?;
@@ -212,9 +265,49 @@ impl M3edWriter {
     }
 }
 
+/// For each time in `ts_us`, the index of the first left event with t ≥ it (`searchsorted`
+/// left), found through the millisecond index and the event times of that millisecond.
+fn first_events_at(d: &H5File, left: &ColumnsState, ts_us: &[i64]) -> Result<Vec<u64>, WriteError> {
+    let ms = &left.ms_map_idx;
+    ts_us
+        .iter()
+        .map(|&t| {
+            // Events of ms k are [ms[k], ms[k + 1]); before ms k all have t < k ms.
+            let k = (t.max(0) / 1000) as usize;
+            let lo = ms.get(k).copied().unwrap_or(left.events);
+            let hi = ms.get(k + 1).copied().unwrap_or(left.events);
+            let times: Vec<i64> = d.read_slice_1d("/prophesee/left/t", lo as usize, hi as usize)?;
+            Ok(lo + times.partition_point(|&e| e < t) as u64)
+        })
+        .collect()
+}
+
 impl EventSink for M3edWriter {
     fn push(&mut self, events: &[SimEvent]) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
         Ok(self.left.push(events)?)
+    }
+
+    fn push_standard_frame(&mut self, t_us: i64, rgb: &[u8]) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+        let Some(standard) = self.standard.as_mut() else {
+            return Err("standard-camera frames for a writer made without `with_standard_camera`".into());
+        };
+        let frame_bytes = standard.width * standard.height * 3;
+        if rgb.len() != frame_bytes {
+            return Err(format!("a standard-camera frame of {} bytes, not {frame_bytes}", rgb.len()).into());
+        }
+        if standard.ts_us.last().is_some_and(|&last| t_us <= last) {
+            return Err(format!("standard-camera frame at {t_us} µs after one at {} µs", standard.ts_us[standard.ts_us.len() - 1]).into());
+        }
+        let data = match standard.data.as_mut() {
+            Some(data) => data,
+            None => {
+                let opts = DatasetOptions::chunked(1, lear_h5::Compression::Lzf);
+                standard.data.insert(self.data.create_appendable::<u8>("/ovc/rgb/data", &[standard.height, standard.width, 3], &opts)?)
+            }
+        };
+        data.append(rgb)?;
+        standard.ts_us.push(t_us);
+        Ok(())
     }
 
     fn push_right(&mut self, events: &[SimEvent]) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {

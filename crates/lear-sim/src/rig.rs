@@ -26,6 +26,10 @@ pub struct Rig {
     /// Maps right-camera points into the left camera frame (M3ED's
     /// `/prophesee/right/calib/T_to_prophesee_left`); `None` for a single camera.
     pub left_from_right: Option<Isometry3<f64>>,
+    /// Maps the standard camera's points into the left camera frame (M3ED's
+    /// `/ovc/rgb/calib/T_to_prophesee_left`); `None` without one. It has the event camera's
+    /// intrinsics.
+    pub left_from_standard: Option<Isometry3<f64>>,
 }
 
 impl Rig {
@@ -45,7 +49,12 @@ impl Rig {
         let rotation = UnitQuaternion::from_rotation_matrix(&axes) * mount;
         // The LiDAR origin expressed in the camera frame.
         let lidar_in_cam = Vector3::new(0.0, -0.08, -0.03);
-        Rig { camera, cam_from_lidar: Isometry3::from_parts(Translation3::from(lidar_in_cam), rotation), left_from_right: None }
+        Rig {
+            camera,
+            cam_from_lidar: Isometry3::from_parts(Translation3::from(lidar_in_cam), rotation),
+            left_from_right: None,
+            left_from_standard: None,
+        }
     }
 
     /// The same rig with a right camera `baseline_m` metres along the left camera's x axis
@@ -53,6 +62,12 @@ impl Rig {
     /// nearly are.
     pub fn with_right_camera(self, baseline_m: f64) -> Rig {
         Rig { left_from_right: Some(Isometry3::translation(baseline_m, 0.0, 0.0)), ..self }
+    }
+
+    /// The same rig with a standard camera `baseline_m` metres along the left camera's x axis,
+    /// parallel to it (`crate::standard_camera`).
+    pub fn with_standard_camera(self, baseline_m: f64) -> Rig {
+        Rig { left_from_standard: Some(Isometry3::translation(baseline_m, 0.0, 0.0)), ..self }
     }
 
     /// `world_from_cam` for a body (= LiDAR) pose `world_from_lidar`.

@@ -24,6 +24,7 @@ use crate::lidar::{GlobalMap, LidarConfig, LidarPoint, sweep, to_frame};
 use crate::render::{Frame, RenderOptions, Renderer};
 use crate::rig::Rig;
 use crate::scene::Scene;
+use crate::standard_camera::StandardCameraConfig;
 use crate::trajectory::{Trajectory, gt_times_us};
 
 /// Frame-sampling parameters of the adaptive renderer loop.
@@ -73,6 +74,8 @@ pub struct SimConfig {
     /// Baseline of a second, right event camera, m (0: the left camera only). Its events go to
     /// `/prophesee/right` (M3ED's stereo layout).
     pub right_baseline_m: f64,
+    /// A standard camera beside the event camera (off by default): frames to `/ovc/rgb`.
+    pub standard_camera: StandardCameraConfig,
 }
 
 impl Default for SimConfig {
@@ -89,6 +92,7 @@ impl Default for SimConfig {
             esim: EsimConfig::default(),
             lidar: LidarConfig::default(),
             right_baseline_m: 0.0,
+            standard_camera: StandardCameraConfig::default(),
         }
     }
 }
@@ -116,6 +120,12 @@ pub trait EventSink {
     /// The default never does.
     fn checkpoint_due(&mut self, _t_us: i64) -> bool {
         false
+    }
+
+    /// Takes the standard camera's frame at `t_us` (row-major H × W × 3 bytes,
+    /// `crate::standard_camera`), in time order, after all events. The default refuses it.
+    fn push_standard_frame(&mut self, _t_us: i64, _rgb: &[u8]) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+        Err("this sink takes no standard-camera frames".into())
     }
 
     /// Takes one sorted batch of the right camera's events (a stereo run), in time order.
@@ -252,6 +262,9 @@ impl SimConfig {
         if !(self.right_baseline_m.is_finite() && (0.0..=10.0).contains(&self.right_baseline_m)) {
             return bad("right_baseline_m", format!("{} m is not 0 (one camera) or a baseline up to 10 m", self.right_baseline_m));
         }
+        if let Err((field, reason)) = self.standard_camera.validate() {
+            return Err(SimError::Config { field, reason });
+        }
         if !(self.lidar.map_voxel_m.is_finite() && self.lidar.map_voxel_m >= 0.0) {
             return bad("lidar.map_voxel_m", format!("{} m is not 0 (no global filter) or a positive voxel size", self.lidar.map_voxel_m));
         }
@@ -282,6 +295,7 @@ pub fn simulate_from(
         b if b > 0.0 => Rig::evk4_like(config.width, config.height).with_right_camera(b),
         _ => Rig::evk4_like(config.width, config.height),
     };
+    let rig = if config.standard_camera.enabled() { rig.with_standard_camera(config.standard_camera.baseline_m) } else { rig };
     let duration_us = (config.seconds * 1e6).round() as i64;
     let mut rng = Pcg64Mcg::seed_from_u64(config.seed);
     // The spline covers the last LiDAR sweep, which starts at the last GT time.
@@ -405,6 +419,20 @@ pub fn simulate_from(
     if let Some(p) = preview.as_mut() {
         p.on_counts = on_counts;
         p.off_counts = off_counts;
+    }
+
+    // The standard camera: each frame exposed from renders at its own times (after the event
+    // loop, so a resumed run renders them all again).
+    if let Some(left_from_standard) = rig.left_from_standard {
+        let camera = &config.standard_camera;
+        for (k, t) in camera.frame_times_us(duration_us).into_iter().enumerate() {
+            let renders: Vec<Vec<f32>> = camera
+                .sample_times_us(t)
+                .into_iter()
+                .map(|ts| renderer.render(&world, &(rig.world_from_cam(&world_from_lidar(ts)) * left_from_standard)).intensity)
+                .collect();
+            sink.push_standard_frame(t, &camera.expose(&renders, config.seed, k)).map_err(SimError::Sink)?;
+        }
     }
 
     // LiDAR: one sweep per GT time, each downsampled in its own LiDAR frame (the one at its start
