@@ -4,6 +4,7 @@
 //!
 //! Module map (one idea per module):
 //! - [`m3ed`]: the M3ED reader: calibration, GT poses, the global map, the events (§1).
+//! - [`m3ed_rgb`]: M3ED's OVC RGB camera (`/ovc/rgb`), the standard camera of the RGB peer.
 //! - [`dsec`]: the DSEC reader: events, rectification, disparity point clouds, calibration (§7.3).
 //! - [`mvsec`]: the MVSEC reader: fisheye-undistorted event frames, a map from the Velodyne
 //!   scans, odometry poses; the calibration passed in (§7.4).
@@ -66,6 +67,7 @@ pub mod init_poses;
 pub mod loader;
 pub mod local_map;
 pub mod m3ed;
+pub mod m3ed_rgb;
 pub mod mvsec;
 pub mod official;
 pub mod prepare;

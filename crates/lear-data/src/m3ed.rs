@@ -200,7 +200,12 @@ fn read_pose(f: &H5File, name: &str) -> Result<Isometry3<f64>> {
 
 /// Reads `/prophesee/<camera>/calib/*` of `<seq>_data.h5`.
 pub fn read_camera_calib(f: &H5File, camera: Camera) -> Result<CameraCalib> {
-    let base = format!("/prophesee/{}/calib", camera.name());
+    read_calib_group(f, &format!("/prophesee/{}/calib", camera.name()))
+}
+
+/// Reads a camera's calibration group `base` (M3ED's keys: `intrinsics`, `resolution`,
+/// `distortion_coeffs`, `T_to_prophesee_left`), for the Prophesee and the OVC cameras alike.
+pub fn read_calib_group(f: &H5File, base: &str) -> Result<CameraCalib> {
     let bad = |what: String| DataError::Invalid { path: f.path().to_path_buf(), what };
     let k: Vec<f64> = f.read_1d(&format!("{base}/intrinsics"))?;
     let intrinsics: [f64; 4] = k.as_slice().try_into().map_err(|_| bad(format!("`{base}/intrinsics` has {} values, expected 4", k.len())))?;

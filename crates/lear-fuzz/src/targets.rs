@@ -233,7 +233,8 @@ fn seed_bpk(dir: &Path) -> anyhow::Result<PathBuf> {
     Ok(path)
 }
 
-/// A small simulated M3ED-layout sequence (what `lear simulate` writes), with both cameras.
+/// A small simulated M3ED-layout sequence (what `lear simulate` writes), with both event
+/// cameras and a standard camera (`/ovc/rgb`, 10 Hz).
 fn seed_m3ed(dir: &Path) -> anyhow::Result<lear_data::M3edFiles> {
     let config = lear_sim::SimConfig {
         seconds: 0.35,
@@ -242,18 +243,25 @@ fn seed_m3ed(dir: &Path) -> anyhow::Result<lear_data::M3edFiles> {
         seed: 2,
         lidar: lear_sim::LidarConfig { columns: 128, beams: 16, ..lear_sim::LidarConfig::default() },
         right_baseline_m: 0.12,
+        standard_camera: lear_sim::StandardCameraConfig { rate_hz: 10.0, ..lear_sim::StandardCameraConfig::default() },
         ..lear_sim::SimConfig::default()
     };
-    let mut writer = lear_sim::M3edWriter::create(dir, "sim_fuzz", "lear-fuzz seed")?.with_right_camera()?;
+    let mut writer = lear_sim::M3edWriter::create(dir, "sim_fuzz", "lear-fuzz seed")?.with_right_camera()?.with_standard_camera(96, 72);
     let seq = lear_sim::simulate(&lear_sim::preset("indoor", 2)?, &config, &mut writer, &mut |_| {})?;
     writer.finish(&seq)?;
     Ok(lear_data::M3edFiles::named(dir, "sim_fuzz")?)
 }
 
-/// Two frames of each camera, as `lear prepare m3ed --camera left|right` builds them.
+/// Two frames of each event camera, as `lear prepare m3ed --camera left|right` builds them,
+/// and two of the standard camera.
 fn read_m3ed(dir: &Path) -> Result<(), String> {
     use lear_data::FrameSource;
     let files = lear_data::M3edFiles::named(dir, "sim_fuzz").map_err(|e| e.to_string())?;
+    if let Some(rgb) = lear_data::m3ed_rgb::OvcRgb::open(&files.data).map_err(|e| e.to_string())? {
+        for k in 0..rgb.len().min(2) {
+            ok(rgb.frame(k))?;
+        }
+    }
     for camera in [lear_data::Camera::Left, lear_data::Camera::Right] {
         let sequence = lear_data::M3edSequence::open(files.clone(), camera).map_err(|e| e.to_string())?;
         let frames = lear_data::M3edFrames::new(sequence, lear_data::MapRange::Indoor, lear_data::EventFrameOptions::default());
@@ -458,7 +466,7 @@ fn readers() -> Vec<Target> {
         },
         Target {
             name: "m3ed-data-h5",
-            reader: "M3ED <seq>_data.h5 (both cameras' events, calibration, ms_map_idx) + frames",
+            reader: "M3ED <seq>_data.h5 (both cameras' events, calibration, ms_map_idx, OVC RGB) + frames",
             text: false,
             weight: 4, optional: false, hdf5: true,
             seed: |d| Ok(seed_m3ed(d)?.data),
