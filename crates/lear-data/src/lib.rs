@@ -85,4 +85,4 @@ pub use local_map::MapRange;
 pub use m3ed::{Camera, M3edFiles, M3edSequence};
 pub use prepare::{PrepareOptions, PrepareReport, prepare, prepare_m3ed};
 pub use prepared::PreparedSequence;
-pub use sample::{Sample, SampleGt, SampleOptions, Targets, build_sample};
+pub use sample::{ImageKind, Sample, SampleGt, SampleOptions, Targets, build_sample};

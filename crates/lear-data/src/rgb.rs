@@ -78,9 +78,13 @@ impl RgbImage {
     /// The network input: `(v − mean[c]) / std[c]` per channel ([`IMAGENET_MEAN`],
     /// [`IMAGENET_STD`]), as the official loader's `Normalize`.
     pub fn imagenet_normalised(&self) -> Vec<f32> {
-        let plane = self.width * self.height;
-        self.data.iter().enumerate().map(|(i, v)| (v - IMAGENET_MEAN[i / plane]) / IMAGENET_STD[i / plane]).collect()
+        imagenet_normalise(&self.data, self.width * self.height)
     }
+}
+
+/// [`RgbImage::imagenet_normalised`] of channel-major R, G, B planes of `plane` pixels each.
+pub fn imagenet_normalise(data: &[f32], plane: usize) -> Vec<f32> {
+    data.iter().enumerate().map(|(i, v)| (v - IMAGENET_MEAN[(i / plane.max(1)).min(2)]) / IMAGENET_STD[(i / plane.max(1)).min(2)]).collect()
 }
 
 /// The intrinsics of the half-size frame: fx, fy, cx, cy divided by 2 (§7.3: "RGB intrinsics

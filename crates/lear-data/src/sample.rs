@@ -36,6 +36,31 @@ pub struct SampleOptions {
     pub occlusion_threshold: f32,
     /// `--bin`: event pixels > 0 become 1 before the normalisation.
     pub binarise_events: bool,
+    /// What the frame's image is: an event frame (the default) or a standard camera's RGB frame
+    /// (the RGB peer, [`crate::rgb`]).
+    pub image: ImageKind,
+}
+
+/// The image of a frame beside its local map.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ImageKind {
+    /// LEAR's raw event frame, 2 channels; the input is normalised as §6.6.
+    #[default]
+    Events,
+    /// A standard camera's frame, 3 channels (R, G, B) in [0, 1]; the input is normalised with
+    /// ImageNet's mean and standard deviation (§7.3, `DatasetDSECRGB`).
+    Rgb,
+}
+
+impl ImageKind {
+    /// Channels of the image: 2 or 3.
+    pub fn channels(self) -> usize {
+        match self {
+            ImageKind::Events => 2,
+            ImageKind::Rgb => 3,
+        }
+    }
 }
 
 impl Default for SampleOptions {
@@ -47,6 +72,7 @@ impl Default for SampleOptions {
             occlusion_radius: 5,
             occlusion_threshold: 3.0,
             binarise_events: false,
+            image: ImageKind::Events,
         }
     }
 }
@@ -96,7 +122,8 @@ pub struct Sample {
     pub perturbation: Perturbation,
     /// The GT pose of the frame (`Cn_T_C0`).
     pub cam_from_cam0: Isometry3<f64>,
-    /// The event input, 2×h×w in [0, 1] (values k/255, §6.6).
+    /// The event input, 2×h×w in [0, 1] (values k/255, §6.6), or with [`ImageKind::Rgb`] the
+    /// RGB input, 3×h×w ImageNet-normalised.
     pub event_input: lear_events::Frame,
     /// The depth input, h×w: z-buffer + occlusion from the initial pose, / max depth (§4.5 step 6).
     pub depth_input: DepthImage,
@@ -110,9 +137,14 @@ pub fn build_sample(frame: &Frame, perturbation: &Perturbation, crop: CropWindow
     let bad = |what: String| DataError::Sample { sequence: frame.sequence.clone(), frame: frame.index, what };
     let camera = frame.camera;
     let ev = &frame.event_frame;
-    if ev.channels != 2 || ev.width != camera.width || ev.height != camera.height {
+    let channels = opts.image.channels();
+    if ev.channels != channels || ev.width != camera.width || ev.height != camera.height {
+        let what = match opts.image {
+            ImageKind::Events => "event frame",
+            ImageKind::Rgb => "RGB frame",
+        };
         return Err(bad(format!(
-            "event frame is {}×{}×{}, the camera expects 2×{}×{}",
+            "{what} is {}×{}×{}, the camera expects {channels}×{}×{}",
             ev.channels, ev.height, ev.width, camera.height, camera.width
         )));
     }
@@ -137,7 +169,10 @@ pub fn build_sample(frame: &Frame, perturbation: &Perturbation, crop: CropWindow
     }
     let init_from_gt = perturbation.init_from_gt();
     let occlusion = opts.occlusion();
-    let events = normalise(ev, NormaliseOptions { binarise: opts.binarise_events, no_quantise: false });
+    let events = match opts.image {
+        ImageKind::Events => normalise(ev, NormaliseOptions { binarise: opts.binarise_events, no_quantise: false }),
+        ImageKind::Rgb => lear_events::Frame { data: crate::rgb::imagenet_normalise(&ev.data, ev.width * ev.height), ..ev.clone() },
+    };
     let sparse_init = render_view(&camera, &init_from_gt, &frame.points, Some(&occlusion)).depth;
     let max_depth = opts.max_depth_m;
     let cut = |image: &DepthImage| crop.apply(image).map_err(|e| bad(e.to_string()));
