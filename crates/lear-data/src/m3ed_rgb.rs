@@ -82,14 +82,7 @@ impl OvcRgb {
         }
         let (width, height) = self.calib.resolution;
         let bytes: Vec<u8> = self.file.read_rows(DATA, k, k + 1)?;
-        let plane = width * height;
-        let mut data = vec![0.0f32; 3 * plane];
-        for (i, px) in bytes.chunks_exact(3).enumerate() {
-            for c in 0..3 {
-                data[c * plane + i] = f32::from(px[c]) / 255.0;
-            }
-        }
-        Ok(RgbImage { width, height, data })
+        Ok(RgbImage::from_interleaved(width, height, &bytes, 255.0))
     }
 }
 

@@ -35,16 +35,25 @@ impl RgbImage {
     pub fn read_png(path: &Path) -> Result<Self> {
         let img = image::open(path).map_err(|e| DataError::Invalid { path: path.to_path_buf(), what: format!("cannot read the image: {e}") })?;
         let (width, height) = (img.width() as usize, img.height() as usize);
-        let plane = width * height;
-        let mut data = vec![0.0; 3 * plane];
-        let mut put = |i: usize, px: [f32; 3]| (0..3).for_each(|c| data[c * plane + i] = px[c]);
         // v / 255 in f32, as torchvision's `ToTensor` (16-bit files: v / 65535).
-        if img.color().bits_per_pixel() / u16::from(img.color().channel_count()) > 8 {
-            img.to_rgb16().pixels().enumerate().for_each(|(i, p)| put(i, p.0.map(|v| f32::from(v) / 65535.0)));
+        Ok(if img.color().bits_per_pixel() / u16::from(img.color().channel_count()) > 8 {
+            RgbImage::from_interleaved(width, height, img.to_rgb16().as_raw(), 65535.0)
         } else {
-            img.to_rgb8().pixels().enumerate().for_each(|(i, p)| put(i, p.0.map(|v| f32::from(v) / 255.0)));
+            RgbImage::from_interleaved(width, height, img.to_rgb8().as_raw(), 255.0)
+        })
+    }
+
+    /// The image of row-major interleaved R, G, B samples (`H × W × 3`, as PNG and M3ED's
+    /// `/ovc/rgb/data` store them), each divided by `full_scale` in f32.
+    pub fn from_interleaved<T: Copy + Into<f32>>(width: usize, height: usize, samples: &[T], full_scale: f32) -> RgbImage {
+        let plane = width * height;
+        let mut data = vec![0.0f32; 3 * plane];
+        for (i, px) in samples.chunks_exact(3).take(plane).enumerate() {
+            for c in 0..3 {
+                data[c * plane + i] = px[c].into() / full_scale;
+            }
         }
-        Ok(RgbImage { width, height, data })
+        RgbImage { width, height, data }
     }
 
     /// The image at half size (⌊W/2⌋ × ⌊H/2⌋): the mean of each 2×2 block. This is what
@@ -84,7 +93,10 @@ impl RgbImage {
 
 /// [`RgbImage::imagenet_normalised`] of channel-major R, G, B planes of `plane` pixels each.
 pub fn imagenet_normalise(data: &[f32], plane: usize) -> Vec<f32> {
-    data.iter().enumerate().map(|(i, v)| (v - IMAGENET_MEAN[(i / plane.max(1)).min(2)]) / IMAGENET_STD[(i / plane.max(1)).min(2)]).collect()
+    data.chunks(plane.max(1))
+        .zip(IMAGENET_MEAN.iter().zip(&IMAGENET_STD))
+        .flat_map(|(channel, (mean, std))| channel.iter().map(move |v| (v - mean) / std))
+        .collect()
 }
 
 /// The intrinsics of the half-size frame: fx, fy, cx, cy divided by 2 (§7.3: "RGB intrinsics

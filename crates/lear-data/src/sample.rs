@@ -171,7 +171,12 @@ pub fn build_sample(frame: &Frame, perturbation: &Perturbation, crop: CropWindow
     let occlusion = opts.occlusion();
     let events = match opts.image {
         ImageKind::Events => normalise(ev, NormaliseOptions { binarise: opts.binarise_events, no_quantise: false }),
-        ImageKind::Rgb => lear_events::Frame { data: crate::rgb::imagenet_normalise(&ev.data, ev.width * ev.height), ..ev.clone() },
+        ImageKind::Rgb => lear_events::Frame {
+            channels: 3,
+            height: ev.height,
+            width: ev.width,
+            data: crate::rgb::imagenet_normalise(&ev.data, ev.width * ev.height),
+        },
     };
     let sparse_init = render_view(&camera, &init_from_gt, &frame.points, Some(&occlusion)).depth;
     let max_depth = opts.max_depth_m;

@@ -394,13 +394,25 @@ impl H5EventReader {
         window_us: i64,
         idx_cur_quirk: bool,
     ) -> Result<Range<usize>, EventsError> {
+        let (lo, _, r) = self.official_window_times(t_cur_us, window_us, idx_cur_quirk)?;
+        Ok(lo + r.start..lo + r.end)
+    }
+
+    /// The official window found on the timestamps around it: the first index `lo` read, the
+    /// timestamps from `lo` on, and the window as a range into them.
+    fn official_window_times(
+        &self,
+        t_cur_us: i64,
+        window_us: i64,
+        idx_cur_quirk: bool,
+    ) -> Result<(usize, Vec<i64>, Range<usize>), EventsError> {
         let lo = self
             .first_at_or_after(t_cur_us.saturating_sub(window_us))?
             .saturating_sub(1);
         let hi = (self.first_at_or_after(t_cur_us)? + 1).min(self.len);
         let t = self.read_t(lo..hi)?;
         let r = window::official(&t, t_cur_us, window_us, idx_cur_quirk);
-        Ok(lo + r.start..lo + r.end)
+        Ok((lo, t, r))
     }
 
     /// The events of [`H5EventReader::window_official`]'s window, with its index range, each
@@ -411,12 +423,7 @@ impl H5EventReader {
         window_us: i64,
         idx_cur_quirk: bool,
     ) -> Result<(Range<usize>, Events), EventsError> {
-        let lo = self
-            .first_at_or_after(t_cur_us.saturating_sub(window_us))?
-            .saturating_sub(1);
-        let hi = (self.first_at_or_after(t_cur_us)? + 1).min(self.len);
-        let mut t = self.read_t(lo..hi)?;
-        let r = window::official(&t, t_cur_us, window_us, idx_cur_quirk);
+        let (lo, mut t, r) = self.official_window_times(t_cur_us, window_us, idx_cur_quirk)?;
         t.truncate(r.end);
         t.drain(..r.start);
         let range = lo + r.start..lo + r.end;

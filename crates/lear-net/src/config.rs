@@ -93,25 +93,6 @@ impl ImageInput {
             ImageInput::Rgb => image,
         }
     }
-
-    /// The word used in configuration files and model folders: `events` or `rgb`.
-    pub fn name(self) -> &'static str {
-        match self {
-            ImageInput::Events => "events",
-            ImageInput::Rgb => "rgb",
-        }
-    }
-}
-
-impl std::str::FromStr for ImageInput {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "events" => Ok(ImageInput::Events),
-            "rgb" => Ok(ImageInput::Rgb),
-            other => Err(format!("image input `{other}`: expected `events` or `rgb`")),
-        }
-    }
 }
 
 impl Default for NetConfig {
@@ -261,9 +242,6 @@ mod tests {
     #[test]
     fn image_inputs_and_configs_written_before_them() {
         assert_eq!((ImageInput::Events.channels(), ImageInput::Rgb.channels()), (2, 3));
-        assert_eq!("rgb".parse::<ImageInput>(), Ok(ImageInput::Rgb));
-        assert_eq!("events".parse::<ImageInput>().map(ImageInput::name), Ok("events"));
-        assert!("grey".parse::<ImageInput>().unwrap_err().contains("`events` or `rgb`"));
         let device = crate::test_device();
         let x = Tensor::<4>::from_floats([[[[0.0, 0.25, 1.0]]]], &device);
         let data = |t: Tensor<4>| t.into_data().try_to_vec::<f32>().unwrap();

@@ -131,6 +131,11 @@ impl EventColumns {
         self.count
     }
 
+    /// `ms_map_idx` so far: entry k is the index of the first event with t ≥ k ms.
+    pub(crate) fn ms_map_idx(&self) -> &[u64] {
+        &self.ms_map_idx
+    }
+
     /// Writes the buffered events to the columns.
     pub(crate) fn flush(&mut self) -> Result<(), WriteError> {
         self.crc[0].update(&le_bytes(&self.buf_x, u16::to_le_bytes));

@@ -197,7 +197,7 @@ impl M3edWriter {
             d.write_nd(&format!("{g}/T_to_prophesee_left"), &[4, 4], &matrix(to_left), &none)?;
             Ok(())
         };
-        let left_events = left.state();
+        let (left_ms, left_count) = (left.ms_map_idx().to_vec(), left.count());
         left.finish(d)?;
         calib("left", &Isometry3::identity())?;
         match (standard, seq.rig.left_from_standard) {
@@ -208,7 +208,7 @@ impl M3edWriter {
                 }
                 let lzf = DatasetOptions::chunked(40_000, lear_h5::Compression::Lzf);
                 d.write_1d("/ovc/ts", &standard.ts_us, &lzf)?;
-                let index = first_events_at(d, &left_events, &standard.ts_us)?;
+                let index = first_events_at(d, &left_ms, left_count, &standard.ts_us)?;
                 d.write_1d("/ovc/ts_map_prophesee_left_t", &index, &none)?;
                 let g = "/ovc/rgb/calib";
                 d.create_group(g)?;
@@ -265,17 +265,17 @@ impl M3edWriter {
     }
 }
 
-/// For each time in `ts_us`, the index of the first left event with t ≥ it (`searchsorted`
-/// left), found through the millisecond index and the event times of that millisecond.
-fn first_events_at(d: &H5File, left: &ColumnsState, ts_us: &[i64]) -> Result<Vec<u64>, WriteError> {
-    let ms = &left.ms_map_idx;
+/// For each time in `ts_us`, the index of the first of the `count` left events with t ≥ it
+/// (`searchsorted` left), found through the millisecond index `ms` and the event times of that
+/// millisecond.
+fn first_events_at(d: &H5File, ms: &[u64], count: u64, ts_us: &[i64]) -> Result<Vec<u64>, WriteError> {
     ts_us
         .iter()
         .map(|&t| {
             // Events of ms k are [ms[k], ms[k + 1]); before ms k all have t < k ms.
             let k = (t.max(0) / 1000) as usize;
-            let lo = ms.get(k).copied().unwrap_or(left.events);
-            let hi = ms.get(k + 1).copied().unwrap_or(left.events);
+            let lo = ms.get(k).copied().unwrap_or(count);
+            let hi = ms.get(k + 1).copied().unwrap_or(count);
             let times: Vec<i64> = d.read_slice_1d("/prophesee/left/t", lo as usize, hi as usize)?;
             Ok(lo + times.partition_point(|&e| e < t) as u64)
         })

@@ -12,7 +12,8 @@
 //! raises `gain` to compensate, which raises the noise with it.
 
 use rand::SeedableRng;
-use rand_distr::{Distribution, Normal};
+use rand::RngExt;
+use rand_distr::StandardNormal;
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
@@ -118,7 +119,6 @@ impl StandardCameraConfig {
         let n = renders.len().max(1) as f64;
         let pixels = renders.first().map_or(0, Vec::len);
         let mut rng = Pcg64Mcg::seed_from_u64(seed ^ 0x57A2_DA2D ^ (k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-        let read = Normal::new(0.0, self.read_noise).ok().filter(|_| self.read_noise > 0.0);
         let mut out = Vec::with_capacity(3 * pixels);
         for i in 0..pixels {
             let light = renders.iter().map(|r| f64::from(r[i])).sum::<f64>() / n * self.light;
@@ -126,10 +126,10 @@ impl StandardCameraConfig {
             if self.full_well_photons > 0.0 && light > 0.0 {
                 // Shot noise of the collected light, amplified by the gain.
                 let sigma = (light / self.full_well_photons).sqrt() * self.gain;
-                v += sigma * Normal::new(0.0, 1.0).map(|d| d.sample(&mut rng)).unwrap_or(0.0);
+                v += sigma * rng.sample::<f64, _>(StandardNormal);
             }
-            if let Some(read) = read {
-                v += read.sample(&mut rng);
+            if self.read_noise > 0.0 {
+                v += self.read_noise * rng.sample::<f64, _>(StandardNormal);
             }
             let byte = (v.clamp(0.0, 1.0) * 255.0).round() as u8;
             out.extend([byte; 3]);
