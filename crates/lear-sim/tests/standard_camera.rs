@@ -3,11 +3,13 @@
 
 use lear_h5::{Compression, DType, H5File};
 use lear_sim::sequence::SamplingConfig;
-use lear_sim::{EsimConfig, EventSink, LidarConfig, M3edWriter, SimConfig, SimEvent, StandardCameraConfig, log_frame, preset, simulate};
+use lear_sim::{EsimConfig, EventSink, M3edWriter, SimConfig, SimEvent, StandardCameraConfig, log_frame, preset, simulate};
 use nalgebra::Isometry3;
 
+mod common;
+
 fn tiny(standard_camera: StandardCameraConfig) -> SimConfig {
-    SimConfig { seconds: 0.4, width: 160, height: 120, lidar: LidarConfig { columns: 128, beams: 16, ..LidarConfig::default() }, standard_camera, ..SimConfig::default() }
+    SimConfig { standard_camera, ..common::tiny() }
 }
 
 /// The events and the standard camera's frames.

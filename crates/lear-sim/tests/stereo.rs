@@ -1,18 +1,11 @@
 //! A stereo run of the simulator: the right camera's events are the scene seen from the
 //! right of the left camera (its view shifted by the disparity), and its own.
 
-use lear_sim::{EventSink, LidarConfig, SimConfig, SimEvent, preset, simulate};
-use nalgebra::Isometry3;
+mod common;
 
-fn tiny() -> SimConfig {
-    SimConfig {
-        seconds: 0.3,
-        width: 160,
-        height: 120,
-        lidar: LidarConfig { columns: 128, beams: 16, ..LidarConfig::default() },
-        ..SimConfig::default()
-    }
-}
+use common::tiny;
+use lear_sim::{EventSink, SimConfig, SimEvent, preset, simulate};
+use nalgebra::Isometry3;
 
 /// The left camera's events only.
 struct Collect(Vec<SimEvent>);
@@ -45,7 +38,7 @@ impl EventSink for Stereo {
 /// disparity of the room's walls; a mono sink refuses a stereo run.
 #[test]
 fn the_right_camera_sees_the_left_view_shifted_by_the_disparity() {
-    let config = SimConfig { seconds: 0.4, right_baseline_m: 0.3, ..tiny() };
+    let config = SimConfig { right_baseline_m: 0.3, ..tiny() };
     let mut sink = Stereo::default();
     let seq = simulate(&preset("indoor", 4).unwrap(), &config, &mut sink, &mut |_| {}).unwrap();
     assert_eq!(seq.rig.left_from_right, Some(Isometry3::translation(0.3, 0.0, 0.0)));
