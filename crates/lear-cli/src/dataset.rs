@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
-use lear_data::{Dataset, DatasetDescription, Draw, Loader, LoaderConfig, SampleOptions, SequenceSplit, Split, Targets};
+use lear_data::{Camera, Dataset, DatasetDescription, Draw, ImageKind, Loader, LoaderConfig, SampleOptions, SequenceSplit, Split, Targets};
 use lear_geom::PerturbationRange;
 
 /// `lear dataset …`.
@@ -32,6 +32,10 @@ pub struct InfoArgs {
     /// (M3ED: 512x288), made smaller in steps of 8 px where the frames are smaller].
     #[arg(long)]
     crop: Option<String>,
+    /// The frames: events (the event cameras' files, `<seq>_left.h5`) or rgb (the RGB
+    /// camera's, `<seq>_rgb.h5`).
+    #[arg(long, default_value = "events")]
+    image: ImageKind,
 }
 
 /// `WxH` as two numbers.
@@ -70,26 +74,29 @@ pub struct GenerateArgs {
     /// A folder for the official file names, or one `.csv` file when there is one test sequence.
     #[arg(long)]
     out: PathBuf,
+    /// The frames whose test split is drawn for: events (`<seq>_left.h5`) or rgb (`<seq>_rgb.h5`).
+    #[arg(long, default_value = "events")]
+    image: ImageKind,
 }
 
-fn open(dir: &Path, description: Option<&Path>, default_split: SequenceSplit) -> anyhow::Result<Dataset> {
+fn open(dir: &Path, description: Option<&Path>, default_split: SequenceSplit, image: ImageKind) -> anyhow::Result<Dataset> {
     let d = match description {
         Some(p) => DatasetDescription::read(p)?,
-        None => DatasetDescription::all_in(dir, default_split)?,
+        None => DatasetDescription::all_in_camera(dir, default_split, Camera::for_image(image))?,
     };
-    Ok(Dataset::open(dir, d)?)
+    Ok(Dataset::open_images(dir, d, image)?)
 }
 
 /// Runs `lear dataset`.
 pub fn run(cmd: DatasetCommand) -> anyhow::Result<()> {
     let DatasetCommand::Info(a) = cmd;
-    let dataset = open(&a.dir, a.description.as_deref(), SequenceSplit::Train)?;
+    let dataset = open(&a.dir, a.description.as_deref(), SequenceSplit::Train, a.image)?;
     let sample: SampleOptions = match &a.sample_config {
         Some(p) => toml::from_str(&std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)
             .with_context(|| format!("parsing {}", p.display()))?,
         None => SampleOptions::default(),
     };
-    let mut sample = sample;
+    let mut sample = SampleOptions { image: a.image, ..sample };
     if let Some(c) = &a.crop {
         (sample.crop_width, sample.crop_height) = parse_size(c, "--crop")?;
     } else if let Some(seq) = dataset.sequences.first() {
@@ -143,21 +150,29 @@ pub fn run(cmd: DatasetCommand) -> anyhow::Result<()> {
             let flows = gt.flow.data.iter().filter(|f| f[0] != 0.0 || f[1] != 0.0).count();
             let flow_max = gt.flow.data.iter().map(|f| f[0].hypot(f[1])).fold(0.0f32, f32::max);
             let edges = gt.edge_mask.data.iter().filter(|&&e| e).count();
-            let ev = s.event_input.data.iter().filter(|&&v| v > 0.0).count();
             let px = (s.crop.width * s.crop.height) as f64;
+            let image = match a.image {
+                ImageKind::Events => {
+                    let ev = s.event_input.data.iter().filter(|&&v| v > 0.0).count();
+                    format!("events {:.1} % of pixel-channels", 100.0 * ev as f64 / (2.0 * px))
+                }
+                ImageKind::Rgb => {
+                    let (lo, hi) = s.event_input.data.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+                    format!("RGB input (ImageNet-normalised) {lo:.2} … {hi:.2}")
+                }
+            };
             println!(
-                "  sample {} frame {}: depth input {:.1} % of pixels, max {depth_max:.3}; events {:.1} % of pixel-channels; GT flow at {:.1} % of pixels, max {flow_max:.1} px; GT edges {:.1} %",
+                "  sample {} frame {}: depth input {:.1} % of pixels, max {depth_max:.3}; {image}; GT flow at {:.1} % of pixels, max {flow_max:.1} px; GT edges {:.1} %",
                 s.sequence,
                 s.index,
                 100.0 * filled as f64 / px,
-                100.0 * ev as f64 / (2.0 * px),
                 100.0 * flows as f64 / px,
                 100.0 * edges as f64 / px
             );
         }
         let preview = a.preview.clone().unwrap_or_else(|| a.dir.join("preview.png"));
         crate::preview::write_sample_preview(&preview, &samples)?;
-        println!("  preview: {} (per row: events, depth input, GT flow, GT edges)", preview.display());
+        println!("  preview: {} (per row: {}, depth input, GT flow, GT edges)", preview.display(), a.image.name());
     }
     println!("frames: train {}, val {}, test {}", dataset.train.len(), dataset.val.len(), dataset.test.len());
     Ok(())
@@ -172,7 +187,7 @@ pub fn run_init_poses(cmd: InitPosesCommand) -> anyhow::Result<()> {
     if !(a.max_r.is_finite() && a.max_r >= 0.0 && a.max_t.is_finite() && a.max_t >= 0.0) {
         bail!("--max-r {} and --max-t {} must be finite and ≥ 0", a.max_r, a.max_t);
     }
-    let dataset = open(&a.dataset, a.description.as_deref(), SequenceSplit::Test)?;
+    let dataset = open(&a.dataset, a.description.as_deref(), SequenceSplit::Test, a.image)?;
     let range = PerturbationRange { max_r_deg: a.max_r, max_t: a.max_t };
     let is_file = a.out.extension().is_some_and(|e| e == "csv");
     let dir = if is_file { tempfile::tempdir_in(a.out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")))?.keep() } else { a.out.clone() };
@@ -219,7 +234,7 @@ pub struct BenchLoaderArgs {
 /// flow, GT edges, crop) with the given number of loader threads.
 pub fn run_bench_loader(a: BenchLoaderArgs) -> anyhow::Result<()> {
     let (w, h) = parse_size(&a.crop, "--crop")?;
-    let dataset = open(&a.dataset, a.description.as_deref(), SequenceSplit::Train)?;
+    let dataset = open(&a.dataset, a.description.as_deref(), SequenceSplit::Train, ImageKind::Events)?;
     let frames = dataset.frames(Split::Train);
     if frames.is_empty() {
         bail!("{}: no training frames", a.dataset.display());

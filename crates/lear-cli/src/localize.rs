@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
-use lear_data::Camera;
+use lear_data::{Camera, ImageKind};
 use lear_geom::{Perturbation, PerturbationRange, read_init_pose_csv_by_id};
 use lear_localize::report::{LocalizeSummary, summarise, write_outputs};
 use lear_localize::{InitPoses, LocalizeOutput, LocalizeRequest, LockOptions, Model, ModelSource, RefineOptions, localize, open_sequence};
@@ -28,9 +28,14 @@ pub struct LocalizeArgs {
     /// The sequence's name, when the folder holds several.
     #[arg(long)]
     pub name: Option<String>,
-    /// The event camera: left or right.
+    /// The event camera: left or right (with `--input events`).
     #[arg(long, default_value = "left")]
     pub camera: Camera,
+    /// The frames to localise: `events` (the event camera of --camera) or `rgb` (the sequence's
+    /// RGB camera, `/ovc/rgb`, for a model trained on RGB frames such as `i2dloc`) [default:
+    /// what the model reads].
+    #[arg(long)]
+    pub input: Option<ImageKind>,
     /// Initial poses: CSV `id,tx,ty,tz,rx,ry,rz` (metres, radians; official semantics), `id` the
     /// GT pose index in `<seq>_pose_gt.h5`; frames without a row are skipped.
     #[arg(long, conflicts_with = "init_pose")]
@@ -157,7 +162,12 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
         ..RefineOptions::default()
     };
     let tracking = matches!(init, InitPoses::Track { .. });
-    let request = LocalizeRequest { sequence: args.sequence.clone(), name: args.name.clone(), camera: args.camera, init, refine, keep_iterations_of: args.figure_frames.clone() };
+    let camera = match args.input.unwrap_or(model.image()) {
+        ImageKind::Events if args.camera == Camera::Rgb => bail!("--camera rgb: use --input rgb for the RGB camera"),
+        ImageKind::Events => args.camera,
+        ImageKind::Rgb => Camera::Rgb,
+    };
+    let request = LocalizeRequest { sequence: args.sequence.clone(), name: args.name.clone(), camera, init, refine, keep_iterations_of: args.figure_frames.clone() };
     let (output, summary) = run_request(&model, &request, &source, &args.out, tracking, &device)?;
     print_summary(&output, &summary);
     Ok(())

@@ -106,7 +106,8 @@ pub struct PrepareArgs {
     src: PathBuf,
     #[command(flatten)]
     output: OutputArgs,
-    /// Camera: left or right.
+    /// Camera: left or right (event frames), or rgb (the OVC RGB camera's frames at the GT
+    /// poses, `<seq>_rgb.h5`, for the RGB peer; half size like the event frames).
     #[arg(long, default_value = "left")]
     camera: Camera,
     /// Local-map crop (lear-reference.md §7.1): indoor (x < 10 m, |y| < 5 m) or outdoor (100, 25).
@@ -276,6 +277,9 @@ fn run_dsec(a: DsecArgs) -> anyhow::Result<()> {
 }
 
 fn run_official(a: OfficialArgs) -> anyhow::Result<()> {
+    if a.camera == Camera::Rgb {
+        bail!("--camera rgb: the official layout holds event frames only");
+    }
     let scale = if a.repr.ends_with("_half") { 0.5 } else { 1.0 };
     let (k, cam_from_left) = match (&a.data_h5, &a.intrinsics) {
         (Some(path), _) => {

@@ -1,11 +1,12 @@
 //! The preview PNG of `lear dataset info`: one row per sample, four panels each: the event input
-//! (red ON, blue OFF), the depth input (colour-mapped), the GT flow (hue = direction, brightness
+//! (red ON, blue OFF) or the RGB input, the depth input (colour-mapped), the GT flow (hue = direction, brightness
 //! = length) and the GT edge mask (white).
 
 use std::path::Path;
 
 use anyhow::Context;
 use lear_data::Sample;
+use lear_data::rgb::{IMAGENET_MEAN, IMAGENET_STD};
 
 /// Writes the preview of `samples` to `path` (atomically).
 pub fn write_sample_preview(path: &Path, samples: &[Sample]) -> anyhow::Result<()> {
@@ -20,7 +21,11 @@ pub fn write_sample_preview(path: &Path, samples: &[Sample]) -> anyhow::Result<(
         let flow_max = s.gt.as_ref().map_or(1.0, |g| g.flow.data.iter().map(|f| f[0].hypot(f[1])).fold(1.0f32, f32::max));
         for i in 0..n {
             let (x, y) = ((i as u32) % w, (i as u32) / w);
-            let ev = image::Rgb([to_u8(s.event_input.data[i]), 0, to_u8(s.event_input.data[n + i])]);
+            let ev = match s.event_input.channels {
+                // An RGB input, ImageNet-normalised: shown as the camera saw it.
+                3 => image::Rgb(std::array::from_fn(|c| to_u8(s.event_input.data[c * n + i] * IMAGENET_STD[c] + IMAGENET_MEAN[c]))),
+                _ => image::Rgb([to_u8(s.event_input.data[i]), 0, to_u8(s.event_input.data[n + i])]),
+            };
             let d = s.depth_input.data[i];
             let depth = if d > 0.0 { image::Rgb(lear_depth::depth_io::depth_colour(d, depth_max)) } else { image::Rgb([0, 0, 0]) };
             let (flow, edge) = match &s.gt {

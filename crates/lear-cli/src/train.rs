@@ -31,9 +31,13 @@ pub struct TrainArgs {
     /// The dataset description (TOML) [default: every prepared sequence, temporal split].
     #[arg(long)]
     description: Option<PathBuf>,
-    /// The network.
+    /// The network: evloc, lear, cff, direct-mask, oracle, or i2dloc (EVLoc on RGB frames).
     #[arg(long)]
     arch: Option<Arch>,
+    /// The frames trained on: events, or rgb (the RGB camera's prepared files, `<seq>_rgb.h5`,
+    /// from `lear prepare m3ed --camera rgb`) [default: the arch's: rgb for i2dloc].
+    #[arg(long)]
+    image: Option<lear_data::ImageKind>,
     /// The network widths: paper, small, tiny.
     #[arg(long, value_parser = parse_net)]
     net: Option<NetSize>,
@@ -105,6 +109,9 @@ pub fn run_train(args: TrainArgs) -> anyhow::Result<()> {
     }
     if let Some(v) = args.description {
         config.description = Some(v);
+    }
+    if let Some(v) = args.image {
+        config.image = Some(v);
     }
     if let Some(v) = args.arch {
         config.arch = v;

@@ -7,6 +7,7 @@ use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
 
 use crate::frame::Frame;
+use crate::rgb::ColorJitter;
 
 /// Where the mirrored principal point goes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -29,11 +30,14 @@ pub struct AugmentOptions {
     pub mirror_cx: MirrorCx,
     /// Roll range ±degrees (official: 5).
     pub max_roll_deg: f64,
+    /// The colour jitter of RGB frames (official `ColorJitter(0.1, 0.1, 0.1)`, §7.3), applied
+    /// before the mirror and the roll; event frames are not jittered.
+    pub color_jitter: ColorJitter,
 }
 
 impl Default for AugmentOptions {
     fn default() -> Self {
-        AugmentOptions { mirror_probability: 0.5, mirror_cx: MirrorCx::WidthMinusOne, max_roll_deg: 5.0 }
+        AugmentOptions { mirror_probability: 0.5, mirror_cx: MirrorCx::WidthMinusOne, max_roll_deg: 5.0, color_jitter: ColorJitter::default() }
     }
 }
 

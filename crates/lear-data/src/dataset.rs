@@ -8,6 +8,7 @@ use crate::description::{DatasetDescription, SequenceSplit};
 use crate::error::{DataError, Result};
 use crate::m3ed::Camera;
 use crate::prepared::{PreparedSequence, file_name};
+use crate::sample::ImageKind;
 
 /// The three splits. Validation frames are the tails of training sequences, never test frames.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
@@ -71,9 +72,17 @@ pub fn split_of(split: SequenceSplit, [left, right]: [usize; 2], i: usize, n: us
 }
 
 impl Dataset {
-    /// Opens the prepared files of `description` in `dir` and splits their frames. A missing
-    /// file is an error naming it.
+    /// Opens the prepared event-camera files of `description` in `dir` and splits their
+    /// frames. A missing file is an error naming it.
     pub fn open(dir: &Path, description: DatasetDescription) -> Result<Self> {
+        Self::open_images(dir, description, ImageKind::Events)
+    }
+
+    /// [`Dataset::open`] for the frames of `image`: the left event camera's files
+    /// (`<seq>_left.h5`, and `<seq>_right.h5` where the description adds the right camera), or
+    /// the RGB camera's (`<seq>_rgb.h5`; no second camera), with the same splits.
+    pub fn open_images(dir: &Path, description: DatasetDescription, image: ImageKind) -> Result<Self> {
+        let main_camera = Camera::for_image(image);
         let mut sequences = Vec::new();
         let (mut train, mut val, mut test) = (Vec::new(), Vec::new(), Vec::new());
         for entry in &description.sequences {
@@ -84,7 +93,7 @@ impl Dataset {
                 }
                 PreparedSequence::open(&path)
             };
-            let seq = open(Camera::Left)?;
+            let seq = open(main_camera)?;
             let s = sequences.len();
             let mut train_rows = Vec::new();
             for (row, &n) in seq.index.iter().enumerate() {
@@ -101,7 +110,7 @@ impl Dataset {
             train.extend(t.iter().map(|&row| FrameRef { sequence: s, row }));
             val.extend(v.iter().map(|&row| FrameRef { sequence: s, row }));
             sequences.push(Arc::new(seq));
-            if entry.right_camera {
+            if entry.right_camera && image == ImageKind::Events {
                 // The right camera's frames at the left camera's training poses only (never a
                 // validation or test pose seen from the other eye). `keep` is ascending.
                 let keep: Vec<usize> = t.iter().map(|&row| sequences[s].index[row]).collect();

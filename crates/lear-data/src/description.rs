@@ -18,6 +18,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{DataError, Result, io_err};
+use crate::m3ed::Camera;
 
 /// How a sequence is split.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -96,13 +97,19 @@ impl DatasetDescription {
     /// A description of every prepared left-camera sequence in `dir` with one split (no
     /// margins): what `lear dataset info` and `lear init-poses` use when no description is given.
     pub fn all_in(dir: &Path, split: SequenceSplit) -> Result<Self> {
+        Self::all_in_camera(dir, split, Camera::Left)
+    }
+
+    /// [`DatasetDescription::all_in`] for the files of `camera` (`<seq>_<camera>.h5`).
+    pub fn all_in_camera(dir: &Path, split: SequenceSplit, camera: Camera) -> Result<Self> {
+        let suffix = format!("_{}.h5", camera.name());
         let mut names: Vec<String> = std::fs::read_dir(dir)
             .map_err(io_err("list", dir))?
-            .filter_map(|e| e.ok()?.file_name().to_str()?.strip_suffix("_left.h5").map(str::to_owned))
+            .filter_map(|e| e.ok()?.file_name().to_str()?.strip_suffix(suffix.as_str()).map(str::to_owned))
             .collect();
         names.sort();
         if names.is_empty() {
-            return Err(DataError::Missing { path: dir.to_path_buf(), what: "prepared sequences `<seq>_left.h5` (run `lear prepare`)".into() });
+            return Err(DataError::Missing { path: dir.to_path_buf(), what: format!("prepared sequences `<seq>{suffix}` (run `lear prepare`)") });
         }
         Ok(DatasetDescription {
             name: dir.display().to_string(),

@@ -13,7 +13,14 @@ use nalgebra::{Isometry3, Point3};
 use crate::error::Result;
 use crate::event_frame::{EventFrameOptions, EventFrameStats, event_frame};
 use crate::local_map::{BucketedMap, MapRange};
+use crate::error::DataError;
 use crate::m3ed::{Camera, M3edSequence};
+
+/// How far from a GT pose's time (µs) the RGB frame paired with it may be: half the frame
+/// period of M3ED's 25 Hz OVC camera, so that every pose gets its nearest frame. At a speed
+/// v the pose of a frame Δt away is off by v·Δt (2 cm at 1 m/s and 20 ms); `lear simulate`'s
+/// standard camera at 10 or 20 Hz puts a frame exactly on every pose.
+pub const RGB_PAIRING_TOLERANCE_US: i64 = 20_000;
 
 /// One GT pose of a sequence, ready to be turned into samples.
 #[derive(Clone, Debug, PartialEq)]
@@ -31,7 +38,9 @@ pub struct Frame {
     pub camera: PinholeCamera,
     /// The local map in the camera frame at the GT pose, metres (§7.1).
     pub points: Vec<Point3<f32>>,
-    /// The raw 2×H×W event frame (channel 0 ON, 1 OFF), before the loader's normalisation.
+    /// The camera's frame before the loader's normalisation: the raw 2×H×W event frame
+    /// (channel 0 ON, 1 OFF), or for [`Camera::Rgb`] the 3×H×W RGB frame in [0, 1]
+    /// ([`crate::sample::ImageKind`]).
     pub event_frame: lear_events::Frame,
     /// `Cn_T_C0`: the first left camera into this frame's camera.
     pub cam_from_cam0: Isometry3<f64>,
@@ -93,11 +102,17 @@ impl M3edFrames {
         self.len() == 0
     }
 
-    /// The camera of the event frames.
+    /// The camera of the frames (the event frames', or the RGB frames' for [`Camera::Rgb`]:
+    /// halved at half resolution like the event frames, §7.3).
     pub fn camera(&self) -> PinholeCamera {
         let [fx, fy, cx, cy] = self.sequence.calib.intrinsics;
         let (w, h) = self.sequence.calib.resolution;
-        self.events.frame_camera(&PinholeCamera::new(fx, fy, cx, cy, w, h))
+        let sensor = PinholeCamera::new(fx, fy, cx, cy, w, h);
+        match self.sequence.camera {
+            Camera::Rgb if self.events.half_resolution => crate::rgb::half_size_camera(&sensor),
+            Camera::Rgb => sensor,
+            _ => self.events.frame_camera(&sensor),
+        }
     }
 
     /// The local map of GT pose `n` in the camera frame (§7.1).
@@ -121,12 +136,25 @@ impl M3edFrames {
             .collect()
     }
 
-    /// The time (µs) and raw event frame of GT pose `n`: the part of a frame that depends
-    /// only on the time, so a localiser can build it ahead of the pose it is seen from.
+    /// The time (µs) and image of GT pose `n`: the raw event frame, or for [`Camera::Rgb`] the
+    /// RGB frame nearest to the pose's time (within [`RGB_PAIRING_TOLERANCE_US`], else an
+    /// error naming the frame; its statistics are zero). The part of a frame that depends only
+    /// on the time, so a localiser can build it ahead of the pose it is seen from.
     pub fn event_frame(&self, n: usize) -> Result<(i64, lear_events::Frame, EventFrameStats)> {
         let t_us = self.sequence.frame_time_us(n)?;
-        let (frame, stats) = event_frame(&self.sequence.events, t_us, n, &self.events)?;
-        Ok((t_us, frame, stats))
+        let Some(rgb) = &self.sequence.rgb else {
+            let (frame, stats) = event_frame(&self.sequence.events, t_us, n, &self.events)?;
+            return Ok((t_us, frame, stats));
+        };
+        let k = rgb.frame_at(t_us, RGB_PAIRING_TOLERANCE_US).ok_or_else(|| DataError::Frame {
+            path: rgb.path.clone(),
+            frame: n,
+            what: format!("no `/ovc/rgb` frame within {} ms of the pose's time {t_us} µs", RGB_PAIRING_TOLERANCE_US / 1000),
+        })?;
+        let image = rgb.frame(k)?;
+        let image = if self.events.half_resolution { image.half_size() } else { image };
+        let frame = lear_events::Frame { channels: 3, height: image.height, width: image.width, data: image.data };
+        Ok((t_us, frame, EventFrameStats { window_events: 0, filtered_events: 0 }))
     }
 
     /// The GT pose of frame `n`'s camera, `Cn_T_C0` (for the right camera, its pose from the

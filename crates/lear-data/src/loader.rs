@@ -21,7 +21,8 @@ use crate::augment::{AugmentOptions, Augmentation, augment};
 use crate::dataset::{Dataset, FrameRef};
 use crate::error::{DataError, Result};
 use crate::prepared::PreparedSequence;
-use crate::sample::{Sample, SampleOptions, Targets, build_sample};
+use crate::rgb::jitter_frame;
+use crate::sample::{ImageKind, Sample, SampleOptions, Targets, build_sample};
 
 /// How the loader draws samples.
 #[derive(Clone, Debug, PartialEq)]
@@ -98,6 +99,9 @@ pub fn sample_rng(seed: u64, epoch: u64, j: u64) -> Pcg64 {
     Pcg64::seed_from_u64(mix)
 }
 
+/// Mixed into the seed of the colour jitter's draws (see [`Job::sample`]).
+const JITTER_STREAM: u64 = 0x4A17_7E55_C010_0000;
+
 struct Job {
     sequences: Vec<Arc<PreparedSequence>>,
     frames: Vec<FrameRef>,
@@ -119,6 +123,12 @@ impl Job {
             Draw::Train { perturbation, ramp, augment: aug_opts } => {
                 let crop = CropWindow::random_train(&mut rng, w, h, o.crop_width, o.crop_height).map_err(crop_err)?;
                 let aug = Augmentation::sample(aug_opts, &mut rng);
+                if o.image == ImageKind::Rgb {
+                    // From a stream of its own: the crop, augmentation and perturbation draws
+                    // are those of the same sample without the jitter (or of an event frame).
+                    let mut jitter_rng = sample_rng(self.config.seed ^ JITTER_STREAM, self.config.epoch, j as u64);
+                    jitter_frame(&mut frame.event_frame, &aug_opts.color_jitter.sample(&mut jitter_rng));
+                }
                 frame = augment(&frame, &aug, aug_opts.mirror_cx);
                 let range = match ramp {
                     Some(r) => {

@@ -16,7 +16,8 @@ use nalgebra::{Isometry3, Matrix4, Point3};
 
 use crate::error::{DataError, Result};
 
-/// Which of M3ED's two Prophesee cameras.
+/// Which of M3ED's cameras frames are built for: the two Prophesee event cameras, or the OVC
+/// RGB camera (the RGB peer, issue 16).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Camera {
@@ -24,14 +25,34 @@ pub enum Camera {
     Left,
     /// `/prophesee/right` (stereo augmentation in training, lear-reference.md §7.2).
     Right,
+    /// `/ovc/rgb`, the standard camera ([`crate::m3ed_rgb::OvcRgb`]): RGB frames instead of
+    /// event frames, at the GT poses' times.
+    Rgb,
 }
 
 impl Camera {
-    /// `"left"` or `"right"`, as in the HDF5 paths.
+    /// `"left"`, `"right"` or `"rgb"`, as in the HDF5 paths.
     pub fn name(self) -> &'static str {
         match self {
             Camera::Left => "left",
             Camera::Right => "right",
+            Camera::Rgb => "rgb",
+        }
+    }
+
+    /// The camera whose frames are of `image`: the left event camera, or the RGB camera.
+    pub fn for_image(image: crate::sample::ImageKind) -> Camera {
+        match image {
+            crate::sample::ImageKind::Events => Camera::Left,
+            crate::sample::ImageKind::Rgb => Camera::Rgb,
+        }
+    }
+
+    /// What the camera's frames are: event frames or RGB frames.
+    pub fn image_kind(self) -> crate::sample::ImageKind {
+        match self {
+            Camera::Left | Camera::Right => crate::sample::ImageKind::Events,
+            Camera::Rgb => crate::sample::ImageKind::Rgb,
         }
     }
 }
@@ -42,7 +63,8 @@ impl std::str::FromStr for Camera {
         match s {
             "left" => Ok(Camera::Left),
             "right" => Ok(Camera::Right),
-            other => Err(format!("camera `{other}`: expected `left` or `right`")),
+            "rgb" => Ok(Camera::Rgb),
+            other => Err(format!("camera `{other}`: expected `left`, `right` or `rgb`")),
         }
     }
 }
@@ -198,9 +220,13 @@ fn read_pose(f: &H5File, name: &str) -> Result<Isometry3<f64>> {
     })
 }
 
-/// Reads `/prophesee/<camera>/calib/*` of `<seq>_data.h5`.
+/// Reads `/prophesee/<camera>/calib/*` of `<seq>_data.h5` (`/ovc/rgb/calib/*` for the RGB
+/// camera).
 pub fn read_camera_calib(f: &H5File, camera: Camera) -> Result<CameraCalib> {
-    read_calib_group(f, &format!("/prophesee/{}/calib", camera.name()))
+    match camera {
+        Camera::Rgb => read_calib_group(f, "/ovc/rgb/calib"),
+        _ => read_calib_group(f, &format!("/prophesee/{}/calib", camera.name())),
+    }
 }
 
 /// Reads a camera's calibration group `base` (M3ED's keys: `intrinsics`, `resolution`,
@@ -241,17 +267,30 @@ pub struct M3edSequence {
     pub map: Vec<Point3<f32>>,
     /// Non-finite map points that were dropped (NaN or ±∞ coordinates).
     pub map_points_dropped: usize,
-    /// The chosen camera's events.
+    /// The chosen camera's events (the left camera's for [`Camera::Rgb`], which has none).
     pub events: H5EventReader,
     /// The left camera's events, which define each frame's time (lear-reference.md §6.2).
     pub left_events: H5EventReader,
+    /// The RGB camera's frames, for [`Camera::Rgb`].
+    pub rgb: Option<crate::m3ed_rgb::OvcRgb>,
 }
 
 impl M3edSequence {
     /// Opens and checks a sequence. The map is read whole (M3ED's maps are 10⁶–10⁷ points).
+    /// [`Camera::Rgb`] needs `/ovc/rgb/data` (an error naming the file otherwise).
     pub fn open(files: M3edFiles, camera: Camera) -> Result<Self> {
+        let rgb = match camera {
+            Camera::Rgb => Some(crate::m3ed_rgb::OvcRgb::open(&files.data)?.ok_or_else(|| DataError::Invalid {
+                path: files.data.clone(),
+                what: "has no `/ovc/rgb/data`: no RGB camera (`lear simulate --standard-camera-hz` writes one)".into(),
+            })?),
+            _ => None,
+        };
         let data = H5File::open(&files.data)?;
         let calib = read_camera_calib(&data, camera)?;
+        // The RGB camera has no events; its frames' times are the left camera's (§6.2).
+        let event_camera = if camera == Camera::Rgb { Camera::Left } else { camera };
+        let (w, h) = read_camera_calib(&data, event_camera)?.resolution;
         let left_from_lidar = read_pose(&data, "/ouster/calib/T_to_prophesee_left")?;
         drop(data);
         let poses = PoseGt::read(&files.pose_gt)?;
@@ -262,8 +301,7 @@ impl M3edSequence {
         if map.points.is_empty() {
             return Err(DataError::Invalid { path: files.global_map.clone(), what: "holds no finite point".into() });
         }
-        let (w, h) = calib.resolution;
-        let events = H5EventReader::open(&files.data, Some(camera.name()))?.with_size(w as u32, h as u32);
+        let events = H5EventReader::open(&files.data, Some(event_camera.name()))?.with_size(w as u32, h as u32);
         let left_events = H5EventReader::open(&files.data, Some("left"))?;
         Ok(M3edSequence {
             files,
@@ -275,6 +313,7 @@ impl M3edSequence {
             map_points_dropped: map.skipped_non_finite,
             events,
             left_events,
+            rgb,
         })
     }
 

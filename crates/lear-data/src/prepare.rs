@@ -142,8 +142,9 @@ pub fn prepare(frames: &dyn FrameSource, out_dir: &Path, threads: usize, progres
         camera,
         range: frames.range_name(),
         source: frames.source(),
-        window_us: events.window_us,
-        filter_us: events.threshold_us(),
+        // An RGB camera's frames use no event window.
+        window_us: if camera == Camera::Rgb { 0 } else { events.window_us },
+        filter_us: if camera == Camera::Rgb { 0 } else { events.threshold_us() },
         half_resolution: events.half_resolution,
         pose_count: frames.pose_count(),
     };

@@ -13,6 +13,7 @@
 //! | `/frames/window_events`, `/frames/filtered_events` | u64 (K) | events in the window, and after STC + Trail |
 //! | `/points` | f32 (3·N), chunked, LZF | x, y, z of every local map in the camera frame at the GT pose, metres, float32 (the official tool stores float16: 8 mm steps at 10 m) |
 //! | `/event_frames` | f32 (K·2·H·W), one chunk per frame, LZF | raw deblurred time surfaces, channel-major (0 ON, 1 OFF), µs since the window start |
+//! | `/rgb_frames` | f32 (K·3·H·W), one chunk per frame, LZF | instead of `/event_frames` for the RGB camera (`camera` = `rgb`): R, G, B planes in [0, 1] (`window_us` and `filter_us` are 0) |
 //! | `/skipped` | string | one line `n: reason` per frame that could not be built |
 //!
 //! While a sequence is being prepared its frames go to a folder `<seq>_<camera>.parts/`, one
@@ -29,6 +30,7 @@ use nalgebra::{Isometry3, Point3};
 use crate::error::{DataError, Result, io_err};
 use crate::frame::Frame;
 use crate::m3ed::{Camera, pose_from_row_major};
+use crate::sample::ImageKind;
 
 /// The `format` attribute of a prepared sequence file.
 pub const FORMAT: &str = "lear-prepared-1";
@@ -52,6 +54,14 @@ pub struct PreparedMeta {
     pub half_resolution: bool,
     /// Number of GT poses of the sequence (the N of the margin rule, lear-reference.md §7.2).
     pub pose_count: usize,
+}
+
+/// The dataset holding the frames of `camera`'s images: `/event_frames` or `/rgb_frames`.
+fn frames_dataset(camera: Camera) -> &'static str {
+    match camera.image_kind() {
+        ImageKind::Events => "/event_frames",
+        ImageKind::Rgb => "/rgb_frames",
+    }
 }
 
 /// The file name of a prepared sequence: `<seq>_<camera>.h5`.
@@ -135,16 +145,17 @@ pub fn pack(out: &Path, meta: &PreparedMeta, parts: &[(usize, PathBuf)], skipped
         let (mut index, mut t_us, mut poses, mut offsets, mut win, mut filt) = (vec![], vec![], vec![], vec![0u64], vec![], vec![]);
         let mut points = f.create_appendable::<f32>("/points", &[], &DatasetOptions::chunked(3 * 65_536, Compression::Lzf))?;
         let mut frames: Option<lear_h5::Appender<f32>> = None;
+        let (frames_name, channels) = (frames_dataset(meta.camera), meta.camera.image_kind().channels());
         for (n, path) in parts {
             let part = read_part(path)?;
             let frame_len = part.event_frame.len();
             let cam = *camera.get_or_insert(part.camera);
-            if cam != part.camera || frame_len != 2 * cam[4] as usize * cam[5] as usize || part.points.len() % 3 != 0 {
+            if cam != part.camera || frame_len != channels * cam[4] as usize * cam[5] as usize || part.points.len() % 3 != 0 {
                 return Err(DataError::Invalid { path: path.clone(), what: "frame part disagrees with the others in camera or sizes".into() });
             }
             let appender = match frames.as_mut() {
                 Some(a) => a,
-                None => frames.insert(f.create_appendable::<f32>("/event_frames", &[], &DatasetOptions::chunked(frame_len, Compression::Lzf))?),
+                None => frames.insert(f.create_appendable::<f32>(frames_name, &[], &DatasetOptions::chunked(frame_len, Compression::Lzf))?),
             };
             appender.append(&part.event_frame)?;
             points.append(&part.points)?;
@@ -156,7 +167,7 @@ pub fn pack(out: &Path, meta: &PreparedMeta, parts: &[(usize, PathBuf)], skipped
             filt.push(part.events[1]);
         }
         if frames.is_none() {
-            f.write_1d::<f32>("/event_frames", &[], &none)?;
+            f.write_1d::<f32>(frames_name, &[], &none)?;
         }
         drop((points, frames));
         f.write_1d("/calib/camera", &camera.unwrap_or([0.0; 6]), &none)?;
@@ -185,7 +196,7 @@ pub struct PreparedSequence {
     pub path: PathBuf,
     /// How it was made.
     pub meta: PreparedMeta,
-    /// The event frames' camera.
+    /// The frames' camera.
     pub camera: PinholeCamera,
     /// GT pose index of each frame, ascending.
     pub index: Vec<usize>,
@@ -237,16 +248,17 @@ impl PreparedSequence {
         let win: Vec<u64> = file.read_1d("/frames/window_events")?;
         let filt: Vec<u64> = file.read_1d("/frames/filtered_events")?;
         let n_points = file.len_1d("/points")? as u64;
-        let n_frames = file.len_1d("/event_frames")?;
+        let (frames_name, channels) = (frames_dataset(meta.camera), meta.camera.image_kind().channels());
+        let n_frames = file.len_1d(frames_name)?;
         if t_us.len() != k || point_offsets.len() != k + 1 || win.len() != k || filt.len() != k {
             return Err(bad(format!("the `/frames` tables disagree in length ({k} frames)")));
         }
         if point_offsets.windows(2).any(|w| w[1] < w[0]) || point_offsets[k].checked_mul(3) != Some(n_points) {
             return Err(bad("`/frames/point_offsets` does not match `/points`".into()));
         }
-        let frame_values = [2, camera.width, camera.height].iter().try_fold(k, |a, &b| a.checked_mul(b));
+        let frame_values = [channels, camera.width, camera.height].iter().try_fold(k, |a, &b| a.checked_mul(b));
         if frame_values != Some(n_frames) || index.windows(2).any(|w| w[1] <= w[0]) {
-            return Err(bad("`/event_frames` or `/frames/index` does not match the frame table".into()));
+            return Err(bad(format!("`{frames_name}` or `/frames/index` does not match the frame table")));
         }
         let skipped = file.read_string("/skipped")?.lines().map(str::to_owned).collect();
         let events = win.into_iter().zip(filt).collect();
@@ -273,8 +285,9 @@ impl PreparedSequence {
         let (a, b) = (self.point_offsets[k] as usize * 3, self.point_offsets[k + 1] as usize * 3);
         let xyz: Vec<f32> = self.file.read_slice_1d("/points", a, b)?;
         let points = xyz.chunks_exact(3).map(|p| Point3::new(p[0], p[1], p[2])).collect();
-        let plane = self.camera.width * self.camera.height;
-        let data: Vec<f32> = self.file.read_slice_1d("/event_frames", k * 2 * plane, (k + 1) * 2 * plane)?;
+        let channels = self.meta.camera.image_kind().channels();
+        let size = channels * self.camera.width * self.camera.height;
+        let data: Vec<f32> = self.file.read_slice_1d(frames_dataset(self.meta.camera), k * size, (k + 1) * size)?;
         Ok(Frame {
             sequence: self.meta.sequence.clone(),
             camera_side: self.meta.camera,
@@ -282,7 +295,7 @@ impl PreparedSequence {
             t_us: self.t_us[k],
             camera: self.camera,
             points,
-            event_frame: lear_events::Frame { channels: 2, height: self.camera.height, width: self.camera.width, data },
+            event_frame: lear_events::Frame { channels, height: self.camera.height, width: self.camera.width, data },
             cam_from_cam0: self.cam_from_cam0[k],
         })
     }

@@ -120,7 +120,8 @@ pub enum Adjustment {
 /// factor drawn uniformly from [1 − x, 1 + x], the three adjustments applied in a random order,
 /// each clamped to [0, 1]. The official loader jitters the 8-bit PIL image, which also rounds to
 /// 8 bits after each step; here the values stay in f32.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct ColorJitter {
     /// Brightness range (official 0.1).
     pub brightness: f32,
@@ -165,6 +166,45 @@ pub fn apply_jitter(image: &mut RgbImage, steps: &[Adjustment]) {
             }
         }
     }
+}
+
+/// The smallest change of log intensity between neighbouring pixels that
+/// [`intensity_edge_mask`] counts as an edge: one contrast threshold of an event camera (the
+/// simulator's default C = 0.25), so that the edge fires at least once when it moves a pixel.
+pub const INTENSITY_EDGE_LOG_STEP: f32 = 0.25;
+
+/// The RGB counterpart of the event-activity mask (lear-reference.md §4.6 step 2), which gates
+/// LEAR's GT edge mask: the pixels where the grey image's log intensity, ln(g + 1/255), changes
+/// by at least [`INTENSITY_EDGE_LOG_STEP`] to the next pixel right or below, both pixels of
+/// each such pair marked. An event camera fires where the log intensity moves past its
+/// contrast threshold, i.e. on such edges under motion; the official code has no RGB edge
+/// branch, so this definition is the project's. `data` is channel-major R, G, B in [0, 1].
+pub fn intensity_edge_mask(data: &[f32], width: usize, height: usize) -> lear_depth::Mask {
+    let plane = width * height;
+    let log_grey: Vec<f32> = (0..plane)
+        .map(|i| (0.2989 * data[i] + 0.587 * data[plane + i] + 0.114 * data[2 * plane + i] + 1.0 / 255.0).ln())
+        .collect();
+    let mut mask = vec![false; plane];
+    for row in 0..height {
+        for col in 0..width {
+            let i = row * width + col;
+            for j in [(col + 1 < width).then_some(i + 1), (row + 1 < height).then_some(i + width)].into_iter().flatten() {
+                if (log_grey[i] - log_grey[j]).abs() >= INTENSITY_EDGE_LOG_STEP {
+                    mask[i] = true;
+                    mask[j] = true;
+                }
+            }
+        }
+    }
+    lear_depth::Mask { width, height, data: mask }
+}
+
+/// [`apply_jitter`] on a 3×H×W frame of R, G, B planes in [0, 1] (a [`crate::Frame`]'s RGB
+/// image, before the normalisation).
+pub fn jitter_frame(frame: &mut lear_events::Frame, steps: &[Adjustment]) {
+    let mut image = RgbImage { width: frame.width, height: frame.height, data: std::mem::take(&mut frame.data) };
+    apply_jitter(&mut image, steps);
+    frame.data = image.data;
 }
 
 #[cfg(test)]
@@ -264,5 +304,19 @@ mod tests {
         assert!((0..20).map(draw).any(|s| !matches!(s[0], Adjustment::Brightness(_))), "the order is drawn");
         let off = ColorJitter { brightness: 0.0, contrast: 0.0, saturation: 0.0 };
         assert!(off.sample(&mut rand_pcg::Pcg64::seed_from_u64(1)).iter().all(|s| matches!(*s, Adjustment::Brightness(f) | Adjustment::Contrast(f) | Adjustment::Saturation(f) if f == 1.0)));
+    }
+
+    #[test]
+    fn intensity_edges_mark_both_sides_of_a_log_step() {
+        // Grey 0.5 | 0.5 | 0.7 on row 0, 0.5 | 0.52 | 0.7 on row 1; all three channels equal,
+        // so grey is the value itself.
+        let grey = [0.5f32, 0.5, 0.7, 0.5, 0.52, 0.7];
+        let data: Vec<f32> = (0..3).flat_map(|_| grey).collect();
+        let m = intensity_edge_mask(&data, 3, 2);
+        // Pairs at or above 0.25: (0,1)-(0,2) ln(0.7039/0.5039) = 0.334; (1,1)-(1,2)
+        // ln(0.7039/0.5239) = 0.295; vertical pairs differ by at most 0.039.
+        assert_eq!(m.data, [false, true, true, false, true, true]);
+        let flat = intensity_edge_mask(&vec![0.3; 3 * 6], 3, 2);
+        assert!(flat.data.iter().all(|&e| !e));
     }
 }

@@ -54,11 +54,30 @@ pub enum ImageKind {
 }
 
 impl ImageKind {
+    /// `events` or `rgb`, as in configs and flags.
+    pub fn name(self) -> &'static str {
+        match self {
+            ImageKind::Events => "events",
+            ImageKind::Rgb => "rgb",
+        }
+    }
+
     /// Channels of the image: 2 or 3.
     pub fn channels(self) -> usize {
         match self {
             ImageKind::Events => 2,
             ImageKind::Rgb => 3,
+        }
+    }
+}
+
+impl std::str::FromStr for ImageKind {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "events" => Ok(ImageKind::Events),
+            "rgb" => Ok(ImageKind::Rgb),
+            other => Err(format!("image `{other}`: expected `events` or `rgb`")),
         }
     }
 }
@@ -186,8 +205,11 @@ pub fn build_sample(frame: &Frame, perturbation: &Perturbation, crop: CropWindow
         Targets::None => None,
         Targets::Training => {
             let flow = gt_flow(&camera, &frame.points, &init_from_gt, &occlusion);
-            let activity = event_activity_mask(events.channel(0), events.channel(1), camera.width, camera.height)
-                .map_err(|e| bad(e.to_string()))?;
+            let activity = match opts.image {
+                ImageKind::Events => event_activity_mask(events.channel(0), events.channel(1), camera.width, camera.height)
+                    .map_err(|e| bad(e.to_string()))?,
+                ImageKind::Rgb => crate::rgb::intensity_edge_mask(&ev.data, camera.width, camera.height),
+            };
             let edges = gt_edge_mask(&frame.points, &camera, &init_from_gt, &activity, &occlusion).map_err(|e| bad(e.to_string()))?;
             let oracle = oracle_masked_depth(&sparse_init, &edges.edge_mask, max_depth).map_err(|e| bad(e.to_string()))?;
             Some(SampleGt {

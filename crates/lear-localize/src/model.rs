@@ -10,8 +10,8 @@
 use std::path::{Path, PathBuf};
 
 use burn::tensor::{Device, Tensor};
-use lear_data::{EventFrameOptions, MapRange, SampleOptions};
-use lear_net::{BackboneEdge, BackboneEdgeFF, BackboneEvent, NetError};
+use lear_data::{EventFrameOptions, ImageKind, MapRange, SampleOptions};
+use lear_net::{BackboneEdge, BackboneEdgeFF, BackboneEvent, ImageInput, NetError};
 use lear_train::model::{FlowNet, Inference};
 use lear_train::{Arch, TrainConfig};
 use serde::{Deserialize, Serialize};
@@ -162,6 +162,27 @@ pub struct Model {
     pub weights: PathBuf,
 }
 
+impl Model {
+    /// The frames the network reads: event frames, or RGB frames (a model trained with
+    /// `image = "rgb"`, I2D-Loc among them), as its weights' configuration records.
+    pub fn image(&self) -> ImageKind {
+        let input = match &self.net {
+            Net::Evloc(m) => m.config.image_input,
+            Net::Lear(m) => m.config.net.image_input,
+            Net::DirectMask(m) => m.config.image_input,
+        };
+        match input {
+            ImageInput::Events => ImageKind::Events,
+            ImageInput::Rgb => ImageKind::Rgb,
+        }
+    }
+
+    /// How the samples of this model are built: the card's settings for its image.
+    pub fn sample_options(&self) -> SampleOptions {
+        SampleOptions { image: self.image(), ..self.card.sample_options() }
+    }
+}
+
 impl std::fmt::Debug for Model {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Model").field("arch", &self.arch).field("card", &self.card).field("weights", &self.weights).finish()
@@ -192,7 +213,11 @@ impl Model {
     fn load_file(file: &Path, card: ModelCard, device: &Device) -> Result<Self> {
         let (arch_name, _) = lear_net::weights::read_header(file)?;
         let (net, arch) = match arch_name.as_str() {
-            "evloc" => (Net::Evloc(lear_net::load_evloc(file, device)?), Arch::Evloc),
+            "evloc" => {
+                let net = lear_net::load_evloc(file, device)?;
+                let arch = if net.config.image_input == ImageInput::Rgb { Arch::I2dloc } else { Arch::Evloc };
+                (Net::Evloc(net), arch)
+            }
             lear_net::LEAR_ARCH => {
                 let net = lear_net::load_lear(file, device)?;
                 let arch = if net.config.ifr { Arch::Lear } else { Arch::Cff };
@@ -212,7 +237,7 @@ impl Model {
         let card = ModelCard::from_training(&config, format!("checkpoint {}", dir.display()));
         use lear_train::checkpoint::load_checkpoint_model;
         let net = match config.arch {
-            Arch::Evloc => Net::Evloc(load_checkpoint_model::<BackboneEvent>(&dir, device)?.0),
+            Arch::Evloc | Arch::I2dloc => Net::Evloc(load_checkpoint_model::<BackboneEvent>(&dir, device)?.0),
             Arch::Lear | Arch::Cff => Net::Lear(load_checkpoint_model::<BackboneEdgeFF>(&dir, device)?.0),
             Arch::DirectMask => Net::DirectMask(load_checkpoint_model::<BackboneEdge>(&dir, device)?.0),
             Arch::Oracle => {
@@ -245,7 +270,7 @@ pub fn export_model(checkpoint: &Path, out: &Path, trained_on: &str, device: &De
     std::fs::create_dir_all(out).map_err(io_err("create", out))?;
     let file = out.join(MODEL_FILE);
     match config.arch {
-        Arch::Evloc => {
+        Arch::Evloc | Arch::I2dloc => {
             let (m, _) = lear_train::checkpoint::load_checkpoint_model::<BackboneEvent>(&dir, device)?;
             lear_net::save_evloc(&m, &file)?;
         }

@@ -186,7 +186,7 @@ impl Setup {
         let crop = CropWindow::centre_test(camera.width, camera.height, self.size.0, self.size.1)
             .map_err(|e| LocalizeError::Frame { sequence: frame.sequence.clone(), frame: frame.index, what: e.to_string() })?;
         let targets = if self.gt_flow { Targets::Training } else { Targets::None };
-        let sample = build_sample(frame, perturbation, crop, &model.card.sample_options(), targets)?;
+        let sample = build_sample(frame, perturbation, crop, &model.sample_options(), targets)?;
         let build_ms = started.elapsed().as_secs_f64() * 1e3;
         let infer = |d, e, iters, keep_all| model.infer(d, e, iters, keep_all);
         let (result, iterations) = evaluate_sample(&infer, model.arch, &sample, &self.eval, keep, device)?;

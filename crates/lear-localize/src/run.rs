@@ -51,7 +51,7 @@ pub struct LocalizeRequest {
     pub sequence: PathBuf,
     /// The sequence's name, when the folder holds several.
     pub name: Option<String>,
-    /// The event camera.
+    /// The camera: the left or right event camera, or the RGB camera for a model on RGB frames.
     pub camera: Camera,
     /// The initial poses.
     pub init: InitPoses,
@@ -142,6 +142,20 @@ pub fn open_sequence(request: &LocalizeRequest, model: &Model) -> Result<M3edFra
         Some(name) => M3edFiles::named(&request.sequence, name)?,
         None => M3edFiles::in_dir(&request.sequence)?,
     };
+    let image = request.camera.image_kind();
+    if image != model.image() {
+        let frames = |image| if image == lear_data::ImageKind::Rgb { "RGB frames" } else { "event frames" };
+        return Err(LocalizeError::Invalid {
+            path: model.weights.clone(),
+            what: format!(
+                "the model reads {}, the job was given the {} camera's {} (`--input {}`)",
+                frames(model.image()),
+                request.camera.name(),
+                frames(image),
+                model.image().name()
+            ),
+        });
+    }
     let events: EventFrameOptions = model.card.events;
     Ok(M3edFrames::new(M3edSequence::open(files, request.camera)?, model.card.range, events))
 }

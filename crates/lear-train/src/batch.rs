@@ -1,5 +1,5 @@
 //! A batch of [`Sample`]s as network tensors: the inputs (§2.2: depth [B, 1, H, W], events
-//! [B, 2, H, W]) and, when the samples carry GT, the loss targets (§3).
+//! [B, 2, H, W] or RGB [B, 3, H, W]) and, when the samples carry GT, the loss targets (§3).
 
 use burn::tensor::{Device, Tensor, TensorData};
 use lear_data::Sample;
@@ -14,7 +14,7 @@ pub struct Batch {
     /// The depth the network reads: the depth input, or the oracle depth for [`Arch::Oracle`]
     /// [B, 1, H, W] (Z / max depth).
     pub depth: Tensor<4>,
-    /// The event input [B, 2, H, W] in [0, 1].
+    /// The event input [B, 2, H, W] in [0, 1], or the ImageNet-normalised RGB input [B, 3, H, W].
     pub event: Tensor<4>,
     /// The same depth as plain data, sample-major (Flow2Pose back-projects it).
     pub depth_values: Vec<f32>,
@@ -30,18 +30,18 @@ pub struct Batch {
 /// sample has GT; [`Arch::Oracle`] needs it (its input is the GT-masked depth).
 pub fn make_batch(samples: &[Sample], arch: Arch, max_flow: f32, device: &Device) -> Result<Batch> {
     let first = samples.first().ok_or_else(|| TrainError::Invalid { path: "batch".into(), what: "no samples".into() })?;
-    let (h, w) = (first.depth_input.height, first.depth_input.width);
+    let (h, w, c) = (first.depth_input.height, first.depth_input.width, first.event_input.channels);
     let hw = h * w;
     let with_gt = samples.iter().all(|s| s.gt.is_some());
     let mut depth = Vec::with_capacity(samples.len() * hw);
-    let mut event = Vec::with_capacity(samples.len() * 2 * hw);
+    let mut event = Vec::with_capacity(samples.len() * c * hw);
     let mut flow = Vec::with_capacity(if with_gt { samples.len() * 2 * hw } else { 0 });
     let mut edges = Vec::with_capacity(if with_gt { samples.len() * hw } else { 0 });
     for s in samples {
         let bad = |what: String| TrainError::Frame { sequence: s.sequence.clone(), frame: s.index, what };
-        if (s.depth_input.height, s.depth_input.width) != (h, w) || (s.event_input.channels, s.event_input.height, s.event_input.width) != (2, h, w) {
+        if (s.depth_input.height, s.depth_input.width) != (h, w) || (s.event_input.channels, s.event_input.height, s.event_input.width) != (c, h, w) {
             return Err(bad(format!(
-                "inputs of {}×{} (events {}×{}×{}) in a batch of {h}×{w}",
+                "inputs of {}×{} (image {}×{}×{}) in a batch of {h}×{w} ({c} channels)",
                 s.depth_input.height, s.depth_input.width, s.event_input.channels, s.event_input.height, s.event_input.width
             )));
         }
@@ -62,7 +62,7 @@ pub fn make_batch(samples: &[Sample], arch: Arch, max_flow: f32, device: &Device
     let depth_values = depth.clone();
     Ok(Batch {
         depth: Tensor::from_data(TensorData::new(depth, [b, 1, h, w]), device),
-        event: Tensor::from_data(TensorData::new(event, [b, 2, h, w]), device),
+        event: Tensor::from_data(TensorData::new(event, [b, c, h, w]), device),
         depth_values,
         flow: with_gt.then(|| FlowTargets::new(flow, b, h, w, max_flow, device)),
         edges: with_gt.then(|| EdgeTargets::new(&edges, b, h, w, device)),

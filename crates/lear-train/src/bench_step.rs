@@ -69,11 +69,11 @@ fn unit(i: u64, stream: u64) -> f32 {
     ((z ^ (z >> 31)) >> 40) as f32 / (1u64 << 24) as f32
 }
 
-/// The synthetic batch of the benchmark on `device`.
-pub fn synthetic_batch(batch: usize, width: usize, height: usize, device: &Device) -> Batch {
+/// The synthetic batch of the benchmark on `device`, its image of `channels` (2 events, 3 RGB).
+pub fn synthetic_batch(batch: usize, width: usize, height: usize, channels: usize, device: &Device) -> Batch {
     let hw = width * height;
     let depth: Vec<f32> = (0..batch * hw).map(|i| if unit(i as u64, 1) < 0.05 { unit(i as u64, 2) } else { 0.0 }).collect();
-    let event: Vec<f32> = (0..batch * 2 * hw).map(|i| if unit(i as u64, 3) < 0.1 { unit(i as u64, 4) } else { 0.0 }).collect();
+    let event: Vec<f32> = (0..batch * channels * hw).map(|i| if unit(i as u64, 3) < 0.1 { unit(i as u64, 4) } else { 0.0 }).collect();
     let mut flow = vec![0.0f32; batch * 2 * hw];
     let mut edges = vec![false; batch * hw];
     for b in 0..batch {
@@ -88,7 +88,7 @@ pub fn synthetic_batch(batch: usize, width: usize, height: usize, device: &Devic
     }
     Batch {
         depth: Tensor::from_data(TensorData::new(depth.clone(), [batch, 1, height, width]), device),
-        event: Tensor::from_data(TensorData::new(event, [batch, 2, height, width]), device),
+        event: Tensor::from_data(TensorData::new(event, [batch, channels, height, width]), device),
         depth_values: depth,
         flow: Some(FlowTargets::new(flow, batch, height, width, 400.0, device)),
         edges: Some(EdgeTargets::new(&edges, batch, height, width, device)),
@@ -99,7 +99,7 @@ pub fn synthetic_batch(batch: usize, width: usize, height: usize, device: &Devic
 /// Times training steps of `options` on `device` (plain; the steps run on its autodiff twin).
 pub fn bench_train_step(options: &StepBenchOptions, device: &Device) -> Result<StepBenchReport> {
     match options.arch {
-        Arch::Evloc | Arch::Oracle => bench_with::<BackboneEvent>(options, device),
+        Arch::Evloc | Arch::Oracle | Arch::I2dloc => bench_with::<BackboneEvent>(options, device),
         Arch::Lear | Arch::Cff => bench_with::<BackboneEdgeFF>(options, device),
         Arch::DirectMask => bench_with::<BackboneEdge>(options, device),
     }
@@ -119,7 +119,7 @@ fn bench_with<M: FlowNet>(options: &StepBenchOptions, device: &Device) -> Result
     };
     config.validate(std::path::Path::new("the benchmark flags"))?;
     let mut trainer = Trainer::<M>::new(&config, device)?;
-    let batch = synthetic_batch(options.batch, width, height, &trainer.device);
+    let batch = synthetic_batch(options.batch, width, height, config.image().channels(), &trainer.device);
     let mut times = Vec::new();
     for s in 0..options.warmup + options.steps {
         let t = Instant::now();

@@ -173,7 +173,7 @@ pub fn read_checkpoint_config(dir: &Path) -> Result<TrainConfig> {
 /// Loads a checkpoint's model (built from its own `config.toml`) onto `device`.
 pub fn load_checkpoint_model<M: FlowNet>(dir: &Path, device: &Device) -> Result<(M, TrainConfig)> {
     let config = read_checkpoint_config(dir)?;
-    let model = load_weights::<M>(config.arch, config.net, &dir.join("model.bpk"), device)?;
+    let model = load_weights::<M>(config.arch, config.net, config.image(), &dir.join("model.bpk"), device)?;
     Ok((model, config))
 }
 
@@ -193,7 +193,7 @@ pub fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
 fn network_family(arch: crate::config::Arch) -> &'static str {
     use crate::config::Arch;
     match arch {
-        Arch::Evloc | Arch::Oracle => "evloc",
+        Arch::Evloc | Arch::Oracle | Arch::I2dloc => "evloc",
         Arch::Lear | Arch::Cff => lear_net::LEAR_ARCH,
         Arch::DirectMask => "direct-mask",
     }

@@ -3,7 +3,8 @@
 //! same name.
 //!
 //! ```toml
-//! arch = "lear"            # evloc | lear | cff | direct-mask | oracle
+//! arch = "lear"            # evloc | lear | cff | direct-mask | oracle | i2dloc
+//! image = "events"         # events | rgb: the frames trained on (default: the arch's)
 //! net = "paper"            # paper | small | tiny: the network widths
 //! data = "prepared/"       # a prepared dataset (`lear prepare`)
 //! description = "datasets/m3ed.toml"   # optional; default: every prepared sequence, temporal split
@@ -16,7 +17,7 @@
 
 use std::path::{Path, PathBuf};
 
-use lear_data::{PerturbationRamp, SampleOptions};
+use lear_data::{ImageKind, PerturbationRamp, SampleOptions};
 use lear_data::augment::AugmentOptions;
 use lear_geom::PerturbationRange;
 use lear_net::{LearConfig, NetConfig};
@@ -38,10 +39,13 @@ pub enum Arch {
     DirectMask,
     /// Oracle: EVLoc fed the depth kept on the GT edge mask (§4.7).
     Oracle,
+    /// I2D-Loc, the RGB peer of the paper's Table I: EVLoc's network on a standard camera's
+    /// RGB frame (ImageNet-normalised, §7.3); flow loss only. Its frames are always RGB.
+    I2dloc,
 }
 
 impl Arch {
-    /// Every architecture, in the order of the paper's Table II.
+    /// Every event-camera architecture, in the order of the paper's Table II (the ablation's).
     pub const ALL: [Arch; 5] = [Arch::Evloc, Arch::Oracle, Arch::DirectMask, Arch::Cff, Arch::Lear];
 
     /// The name used in configs, flags and reports.
@@ -52,6 +56,16 @@ impl Arch {
             Arch::Cff => "cff",
             Arch::DirectMask => "direct-mask",
             Arch::Oracle => "oracle",
+            Arch::I2dloc => "i2dloc",
+        }
+    }
+
+    /// The frames the architecture trains on unless a run says otherwise: RGB for I2D-Loc,
+    /// event frames for the others.
+    pub fn default_image(self) -> ImageKind {
+        match self {
+            Arch::I2dloc => ImageKind::Rgb,
+            _ => ImageKind::Events,
         }
     }
 
@@ -72,8 +86,9 @@ impl std::str::FromStr for Arch {
     fn from_str(s: &str) -> std::result::Result<Self, String> {
         Arch::ALL
             .into_iter()
+            .chain([Arch::I2dloc])
             .find(|a| a.name() == s)
-            .ok_or_else(|| format!("arch `{s}`: expected evloc, lear, cff, direct-mask or oracle"))
+            .ok_or_else(|| format!("arch `{s}`: expected evloc, lear, cff, direct-mask, oracle or i2dloc"))
     }
 }
 
@@ -233,6 +248,9 @@ impl PerturbationConfig {
 pub struct TrainConfig {
     /// The network.
     pub arch: Arch,
+    /// The frames it sees: `events` or `rgb` (the RGB camera's prepared files, `<seq>_rgb.h5`);
+    /// absent: the arch's ([`Arch::default_image`]). LEAR and EVLoc run on RGB too.
+    pub image: Option<ImageKind>,
     /// Its widths.
     pub net: NetSize,
     /// The prepared dataset folder.
@@ -292,6 +310,7 @@ impl Default for TrainConfig {
     fn default() -> Self {
         TrainConfig {
             arch: Arch::Lear,
+            image: None,
             net: NetSize::Paper,
             data: None,
             description: None,
@@ -402,7 +421,17 @@ impl TrainConfig {
                 return bad("perturbation.ramp_steps", format!("{} exceeds steps = {}: the range would never reach max_r_deg / max_t", p.ramp_steps, self.steps));
             }
         }
+        if self.arch == Arch::I2dloc && self.image() != ImageKind::Rgb {
+            return bad("image", "i2dloc is EVLoc on RGB frames: its image must be `rgb` (use arch `evloc` for event frames)".into());
+        }
+        if self.image() == ImageKind::Rgb && matches!(self.arch, Arch::Oracle | Arch::DirectMask) {
+            return bad("image", format!("{} is an ablation of the event networks: it does not run on RGB frames", self.arch));
+        }
         let a = &self.augment;
+        let j = &a.color_jitter;
+        if ![j.brightness, j.contrast, j.saturation].iter().all(|v| v.is_finite() && (0.0..1.0).contains(v)) {
+            return bad("augment.color_jitter", format!("brightness {}, contrast {}, saturation {} must be in [0, 1)", j.brightness, j.contrast, j.saturation));
+        }
         if !(0.0..=1.0).contains(&a.mirror_probability) || !(a.max_roll_deg.is_finite() && a.max_roll_deg >= 0.0) {
             return bad("augment", format!("mirror_probability {} must be in [0, 1], max_roll_deg {} ≥ 0", a.mirror_probability, a.max_roll_deg));
         }
@@ -414,9 +443,20 @@ impl TrainConfig {
         self.steps + self.optimizer.extra_schedule_steps
     }
 
+    /// The frames the run trains on: `image`, or the arch's.
+    pub fn image(&self) -> ImageKind {
+        self.image.unwrap_or(self.arch.default_image())
+    }
+
     /// The sample settings of this run.
     pub fn sample_options(&self) -> SampleOptions {
-        SampleOptions { crop_width: self.crop_width, crop_height: self.crop_height, max_depth_m: self.max_depth_m, ..SampleOptions::default() }
+        SampleOptions {
+            crop_width: self.crop_width,
+            crop_height: self.crop_height,
+            max_depth_m: self.max_depth_m,
+            image: self.image(),
+            ..SampleOptions::default()
+        }
     }
 }
 
@@ -457,6 +497,28 @@ mod tests {
         let e = TrainConfig { steps: 5, perturbation: ramped.perturbation, ..c.clone() }.validate(Path::new("r.toml")).unwrap_err().to_string();
         assert!(e.contains("perturbation.ramp_steps"), "{e}");
         assert_eq!("direct-mask".parse::<Arch>().unwrap(), Arch::DirectMask);
+        assert_eq!("i2dloc".parse::<Arch>().unwrap(), Arch::I2dloc);
         assert!("raft".parse::<Arch>().unwrap_err().contains("expected"));
+    }
+
+    #[test]
+    fn i2dloc_trains_on_rgb_and_the_image_is_checked() {
+        let p = Path::new("run.toml");
+        let i2dloc = TrainConfig { arch: Arch::I2dloc, ..TrainConfig::default() };
+        i2dloc.validate(p).unwrap();
+        assert_eq!((i2dloc.image(), i2dloc.sample_options().image), (ImageKind::Rgb, ImageKind::Rgb));
+        assert_eq!(TrainConfig::default().image(), ImageKind::Events);
+        let lear_rgb: TrainConfig = toml::from_str("arch = \"lear\"\nimage = \"rgb\"").unwrap();
+        lear_rgb.validate(p).unwrap();
+        assert_eq!(lear_rgb.image(), ImageKind::Rgb);
+        let field = |c: TrainConfig| match c.validate(p) {
+            Err(TrainError::Field { field, what, .. }) => format!("{field}: {what}"),
+            other => panic!("{other:?}"),
+        };
+        assert!(field(TrainConfig { image: Some(ImageKind::Events), ..i2dloc.clone() }).starts_with("image: i2dloc"));
+        assert!(field(TrainConfig { arch: Arch::Oracle, image: Some(ImageKind::Rgb), ..TrainConfig::default() }).starts_with("image: oracle"));
+        let mut jitter = i2dloc.clone();
+        jitter.augment.color_jitter.contrast = 1.5;
+        assert!(field(jitter).starts_with("augment.color_jitter"));
     }
 }

@@ -99,7 +99,7 @@ pub fn run_eval(request: &EvalRequest, device: &Device, on_frame: &mut dyn FnMut
     let checkpoint = resolve_checkpoint(&request.checkpoint)?;
     let config = read_checkpoint_config(&checkpoint)?;
     match config.arch {
-        Arch::Evloc | Arch::Oracle => run_with::<BackboneEvent>(request, checkpoint, config, device, on_frame),
+        Arch::Evloc | Arch::Oracle | Arch::I2dloc => run_with::<BackboneEvent>(request, checkpoint, config, device, on_frame),
         Arch::Lear | Arch::Cff => run_with::<BackboneEdgeFF>(request, checkpoint, config, device, on_frame),
         Arch::DirectMask => run_with::<BackboneEdge>(request, checkpoint, config, device, on_frame),
     }

@@ -7,7 +7,8 @@ use std::time::Instant;
 
 use burn::module::Module;
 use burn::tensor::{Device, Tensor};
-use lear_net::{BackboneEdge, BackboneEdgeFF, BackboneEvent, EdgeGuidance, NetError};
+use lear_data::ImageKind;
+use lear_net::{BackboneEdge, BackboneEdgeFF, BackboneEvent, EdgeGuidance, ImageInput, NetError};
 
 use crate::config::{Arch, NetSize};
 use crate::error::{Result, TrainError};
@@ -38,8 +39,9 @@ pub struct Inference {
 
 /// What the trainer and the evaluation need of a network.
 pub trait FlowNet: Module + Sized + 'static {
-    /// Builds the network of `arch` at `size` on `device` (weights from the device's RNG).
-    fn build(arch: Arch, size: NetSize, device: &Device) -> Result<Self>;
+    /// Builds the network of `arch` at `size` for frames of `image` on `device` (weights from
+    /// the device's RNG).
+    fn build(arch: Arch, size: NetSize, image: ImageKind, device: &Device) -> Result<Self>;
 
     /// The training forward pass: `iters` iterations, everything the losses read.
     fn predict(&self, depth: Tensor<4>, event: Tensor<4>, iters: usize) -> std::result::Result<Predictions, NetError>;
@@ -47,6 +49,14 @@ pub trait FlowNet: Module + Sized + 'static {
     /// Inference with the encoding and the iterations timed apart; `keep_all` keeps every
     /// iteration's flow and edge map.
     fn infer(&self, depth: Tensor<4>, event: Tensor<4>, iters: usize, keep_all: bool) -> std::result::Result<Inference, NetError>;
+}
+
+/// The network input of frames of `image`.
+pub fn image_input(image: ImageKind) -> ImageInput {
+    match image {
+        ImageKind::Events => ImageInput::Events,
+        ImageKind::Rgb => ImageInput::Rgb,
+    }
 }
 
 /// Waits until `t` is computed (a device may run asynchronously) by reading one number of it.
@@ -59,9 +69,9 @@ fn ms(since: Instant) -> f64 {
 }
 
 impl FlowNet for BackboneEvent {
-    fn build(arch: Arch, size: NetSize, device: &Device) -> Result<Self> {
+    fn build(arch: Arch, size: NetSize, image: ImageKind, device: &Device) -> Result<Self> {
         match arch {
-            Arch::Evloc | Arch::Oracle => Ok(BackboneEvent::new(&size.net(), device)?),
+            Arch::Evloc | Arch::Oracle | Arch::I2dloc => Ok(BackboneEvent::new(&size.net().with_image_input(image_input(image)), device)?),
             other => Err(TrainError::Invalid { path: "arch".into(), what: format!("{other} is not an EVLoc network") }),
         }
     }
@@ -102,13 +112,14 @@ impl FlowNet for BackboneEvent {
 }
 
 impl FlowNet for BackboneEdgeFF {
-    fn build(arch: Arch, size: NetSize, device: &Device) -> Result<Self> {
+    fn build(arch: Arch, size: NetSize, image: ImageKind, device: &Device) -> Result<Self> {
         let config = match arch {
             Arch::Lear => size.lear(),
             Arch::Cff => size.lear().with_ifr(false),
             other => return Err(TrainError::Invalid { path: "arch".into(), what: format!("{other} is not a LEAR network") }),
         };
-        Ok(BackboneEdgeFF::new(&config, device)?)
+        let net = config.net.clone().with_image_input(image_input(image));
+        Ok(BackboneEdgeFF::new(&config.with_net(net), device)?)
     }
 
     fn predict(&self, depth: Tensor<4>, event: Tensor<4>, iters: usize) -> std::result::Result<Predictions, NetError> {
@@ -154,9 +165,9 @@ impl FlowNet for BackboneEdgeFF {
 }
 
 impl FlowNet for BackboneEdge {
-    fn build(arch: Arch, size: NetSize, device: &Device) -> Result<Self> {
+    fn build(arch: Arch, size: NetSize, image: ImageKind, device: &Device) -> Result<Self> {
         match arch {
-            Arch::DirectMask => Ok(BackboneEdge::new(&size.net(), EdgeGuidance::DirectMask, device)?),
+            Arch::DirectMask => Ok(BackboneEdge::new(&size.net().with_image_input(image_input(image)), EdgeGuidance::DirectMask, device)?),
             other => Err(TrainError::Invalid { path: "arch".into(), what: format!("{other} is not the Direct Mask network") }),
         }
     }
@@ -178,8 +189,8 @@ impl FlowNet for BackboneEdge {
 
 /// Loads the weights of a checkpoint's `model.bpk` (burnpack with burn's parameter ids, written by
 /// [`save_weights`]) into a freshly built `M`.
-pub fn load_weights<M: FlowNet>(arch: Arch, size: NetSize, path: &Path, device: &Device) -> Result<M> {
-    let model = M::build(arch, size, device)?;
+pub fn load_weights<M: FlowNet>(arch: Arch, size: NetSize, image: ImageKind, path: &Path, device: &Device) -> Result<M> {
+    let model = M::build(arch, size, image, device)?;
     model.try_load_file(path).map_err(|e| TrainError::Record { path: path.to_path_buf(), what: format!("model weights: {e}") })
 }
 

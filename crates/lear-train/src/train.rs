@@ -16,7 +16,7 @@ use std::time::Instant;
 
 use burn::optim::{AdamWConfig, GradientsParams, ModuleOptimizer};
 use burn::tensor::Device;
-use lear_data::{Dataset, DatasetDescription, Draw, FrameRef, Loader, LoaderConfig, SequenceSplit, Targets};
+use lear_data::{Camera, Dataset, DatasetDescription, Draw, FrameRef, Loader, LoaderConfig, SequenceSplit, Targets};
 use lear_net::{BackboneEdge, BackboneEdgeFF, BackboneEvent};
 
 use crate::batch::make_batch;
@@ -133,17 +133,18 @@ pub struct TrainOutcome {
 }
 
 /// Opens the run's dataset: `data` under `description`, or every prepared sequence of `data`
-/// split temporally.
+/// split temporally; the event camera's files, or the RGB camera's for a run on RGB frames.
 pub fn open_dataset(config: &TrainConfig) -> Result<Dataset> {
     let data = config
         .data
         .as_ref()
         .ok_or_else(|| TrainError::Field { path: "config".into(), field: "data".into(), what: "no prepared dataset given (`data = ...` or --data DIR)".into() })?;
+    let image = config.image();
     let description = match &config.description {
         Some(path) => DatasetDescription::read(path)?,
-        None => DatasetDescription::all_in(data, SequenceSplit::Temporal)?,
+        None => DatasetDescription::all_in_camera(data, SequenceSplit::Temporal, Camera::for_image(image))?,
     };
-    Ok(Dataset::open(data, description)?)
+    Ok(Dataset::open_images(data, description, image)?)
 }
 
 /// At most `n` frames of `frames`, evenly spaced (all when `n` is 0 or not smaller).
@@ -178,7 +179,7 @@ pub fn val_loader(dataset: &Dataset, frames: &[FrameRef], config: &TrainConfig) 
 pub fn train(config: &TrainConfig, run: &RunDir, resume: bool, device: &Device, on_event: &mut dyn FnMut(Event) -> ControlFlow<()>) -> Result<TrainOutcome> {
     config.validate(&run.config())?;
     match config.arch {
-        Arch::Evloc | Arch::Oracle => train_with::<BackboneEvent>(config, run, resume, device, on_event),
+        Arch::Evloc | Arch::Oracle | Arch::I2dloc => train_with::<BackboneEvent>(config, run, resume, device, on_event),
         Arch::Lear | Arch::Cff => train_with::<BackboneEdgeFF>(config, run, resume, device, on_event),
         Arch::DirectMask => train_with::<BackboneEdge>(config, run, resume, device, on_event),
     }
@@ -229,7 +230,7 @@ fn train_with<M: FlowNet>(config: &TrainConfig, run: &RunDir, resume: bool, devi
             if state.step != step {
                 return Err(TrainError::Field { path: dir.join("state.toml"), field: "step".into(), what: format!("{} in a folder named for step {step}", state.step) });
             }
-            let model = load_weights::<M>(config.arch, config.net, &dir.join("model.bpk"), &ad)?;
+            let model = load_weights::<M>(config.arch, config.net, config.image(), &dir.join("model.bpk"), &ad)?;
             let optim = load_optimizer(&dir, adamw(config))?;
             (step, model, optim, state)
         }
@@ -396,7 +397,7 @@ impl<M: FlowNet> Trainer<M> {
     pub fn new(config: &TrainConfig, device: &Device) -> Result<Self> {
         let ad = device.clone().autodiff();
         ad.seed(config.seed);
-        let model = M::build(config.arch, config.net, &ad)?;
+        let model = M::build(config.arch, config.net, config.image(), &ad)?;
         Ok(Trainer { model, optim: adamw(config), config: config.clone(), schedule: OneCycle::new(&config.optimizer, config.steps), device: ad, last_checkpoint: 0 })
     }
 
