@@ -95,6 +95,10 @@ pub struct DsecArgs {
     /// Event window before each disparity timestamp, µs.
     #[arg(long, default_value_t = 100_000)]
     window_us: i64,
+    /// Camera: left (the event camera) or rgb (the left RGB camera's images at the disparity
+    /// timestamps, half size, with the image-disparity maps as the map: `DatasetDSECRGB`).
+    #[arg(long, default_value = "left")]
+    camera: Camera,
     #[command(flatten)]
     output: OutputArgs,
 }
@@ -248,7 +252,8 @@ fn run_m3ed(a: PrepareArgs) -> anyhow::Result<()> {
 }
 
 fn run_dsec(a: DsecArgs) -> anyhow::Result<()> {
-    let events = event_options(a.window_us, false)?;
+    // Event frames at full size; the RGB camera's at half size (§7.3).
+    let events = event_options(a.window_us, a.camera == Camera::Rgb)?;
     let is_seq = |d: &Path| d.join("events/left").is_dir() || d.join("calibration/cam_to_cam.yaml").is_file();
     let mut dirs: Vec<PathBuf> = if is_seq(&a.src) {
         vec![a.src.clone()]
@@ -267,7 +272,7 @@ fn run_dsec(a: DsecArgs) -> anyhow::Result<()> {
     let mut tally = Tally::default();
     for dir in &dirs {
         let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        let result = match DsecFiles::in_dir(dir).and_then(|f| DsecFrames::open(f, events)) {
+        let result = match DsecFiles::in_dir(dir).and_then(|f| DsecFrames::open_camera(f, events, a.camera)) {
             Ok(source) => with_bar(&name, |progress| prepare(&source, &a.output.out, a.output.threads, progress))?,
             Err(e) => Err(e),
         };

@@ -8,6 +8,7 @@
 //!       disparity/timestamps.txt       one µs timestamp per disparity map (10 Hz)
 //!       calibration/cam_to_cam.yaml    intrinsics (cam0, camRect0, camRect1 …), disparity_to_depth
 //!       images/left/rectified/*.png    the left RGB camera, and images/timestamps.txt
+//!       disparity/image/000000.png …   16-bit disparity ×256 in camRect1 (the RGB camera)
 //! ```
 //!
 //! DSEC has no LiDAR map or GT trajectory; LEAR's DSEC frames use the event-disparity point
@@ -18,6 +19,13 @@
 //! STC + Trail on the raw sensor pixels, each event then moved to its rectified pixel (nearest,
 //! events mapped outside the image dropped), and the deblurred time surface. The authors'
 //! DSEC preprocessing is not published; these choices are documented here instead.
+//!
+//! The RGB camera ([`Camera::Rgb`], the RGB peer's `DatasetDSECRGB`, §7.3): frame n is the left
+//! rectified RGB image nearest to disparity timestamp n (DSEC's 20 Hz images put every second
+//! one there, the official `rgb/{2·idx}`), at half size with camRect1's intrinsics halved, and
+//! its map is the *image* disparity map n (`disparity/image`, camRect1) back-projected with
+//! the frame pair's Q (`disparity_to_depth.cams_12`): the official `local_maps_image` are
+//! made in the RGB camera too, by scripts that are not published.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -52,6 +60,8 @@ pub struct DsecFiles {
     pub images: Vec<PathBuf>,
     /// `images/timestamps.txt`, if present.
     pub image_timestamps: Option<PathBuf>,
+    /// The image-disparity maps in camRect1, `disparity/image/*.png`, sorted (empty if absent).
+    pub image_disparity: Vec<PathBuf>,
 }
 
 fn sorted_pngs(dir: &Path) -> Vec<PathBuf> {
@@ -88,7 +98,17 @@ impl DsecFiles {
             return Err(DataError::Missing { path: dir.join("disparity/event"), what: "event-disparity PNGs".into() });
         }
         let image_timestamps = Some(dir.join("images/timestamps.txt")).filter(|p| p.is_file());
-        Ok(DsecFiles { sequence, events, rectify_map, disparity, disparity_timestamps, cam_to_cam, images: sorted_pngs(&dir.join("images/left/rectified")), image_timestamps })
+        Ok(DsecFiles {
+            sequence,
+            events,
+            rectify_map,
+            disparity,
+            disparity_timestamps,
+            cam_to_cam,
+            images: sorted_pngs(&dir.join("images/left/rectified")),
+            image_timestamps,
+            image_disparity: sorted_pngs(&dir.join("disparity/image")),
+        })
     }
 }
 
@@ -115,6 +135,8 @@ pub struct DsecCalib {
     pub rgb_camera: Option<PinholeCamera>,
     /// Q of the event stereo pair (`disparity_to_depth.cams_03`), row-major 4×4.
     pub q: [[f64; 4]; 4],
+    /// Q of the frame stereo pair (`disparity_to_depth.cams_12`), if listed.
+    pub rgb_q: Option<[[f64; 4]; 4]>,
 }
 
 /// Reads `cam_to_cam.yaml`; errors name the file and the key.
@@ -133,15 +155,19 @@ pub fn read_cam_to_cam(path: &Path) -> Result<DsecCalib> {
     };
     let event_camera = camera("camRect0")?;
     let raw = camera("cam0")?;
-    let q_rows = c.disparity_to_depth.get("cams_03").ok_or_else(|| bad("no `disparity_to_depth.cams_03`".into()))?;
-    let mut q = [[0.0; 4]; 4];
-    if q_rows.len() != 4 || q_rows.iter().any(|r| r.len() != 4 || r.iter().any(|v| !v.is_finite())) {
-        return Err(bad("`disparity_to_depth.cams_03` is not a finite 4×4 matrix".into()));
-    }
-    for (r, row) in q_rows.iter().enumerate() {
-        q[r].copy_from_slice(row);
-    }
-    Ok(DsecCalib { sensor_size: (raw.width, raw.height), event_camera, rgb_camera: camera("camRect1").ok(), q })
+    let q_of = |pair: &str| -> Result<[[f64; 4]; 4]> {
+        let rows = c.disparity_to_depth.get(pair).ok_or_else(|| bad(format!("no `disparity_to_depth.{pair}`")))?;
+        if rows.len() != 4 || rows.iter().any(|r| r.len() != 4 || r.iter().any(|v| !v.is_finite())) {
+            return Err(bad(format!("`disparity_to_depth.{pair}` is not a finite 4×4 matrix")));
+        }
+        let mut q = [[0.0; 4]; 4];
+        for (r, row) in rows.iter().enumerate() {
+            q[r].copy_from_slice(row);
+        }
+        Ok(q)
+    };
+    let rgb_q = if c.disparity_to_depth.contains_key("cams_12") { Some(q_of("cams_12")?) } else { None };
+    Ok(DsecCalib { sensor_size: (raw.width, raw.height), event_camera, rgb_camera: camera("camRect1").ok(), q: q_of("cams_03")?, rgb_q })
 }
 
 /// Reads a timestamp file: one integer (µs) per line; a first line starting with `#` is a header.
@@ -226,11 +252,23 @@ pub struct DsecFrames {
     rectify: RectifyMap,
     events: H5EventReader,
     options: EventFrameOptions,
+    camera: Camera,
+    /// The RGB camera's images and their timestamps ([`Camera::Rgb`] only).
+    rgb: Vec<(i64, PathBuf)>,
 }
 
 impl DsecFrames {
-    /// Opens and checks a sequence; `options.half_resolution` is ignored (DSEC frames are full size).
+    /// Opens and checks a sequence for its left event camera; `options.half_resolution` is
+    /// ignored (DSEC event frames are full size).
     pub fn open(files: DsecFiles, options: EventFrameOptions) -> Result<Self> {
+        Self::open_camera(files, options, Camera::Left)
+    }
+
+    /// [`DsecFrames::open`] for `camera`: [`Camera::Left`], or [`Camera::Rgb`] (the left RGB
+    /// camera, module docs), which needs camRect1, `cams_12`, the images with their timestamps
+    /// and one image-disparity map per disparity timestamp (errors name what is missing).
+    /// `options.half_resolution` applies to the RGB frames (§7.3: half size).
+    pub fn open_camera(files: DsecFiles, options: EventFrameOptions, camera: Camera) -> Result<Self> {
         let calib = read_cam_to_cam(&files.cam_to_cam)?;
         let timestamps = read_timestamps(&files.disparity_timestamps)?;
         if timestamps.len() != files.disparity.len() {
@@ -245,7 +283,59 @@ impl DsecFrames {
         }
         let (w, h) = calib.sensor_size;
         let events = H5EventReader::open(&files.events, None)?.with_size(w as u32, h as u32);
-        Ok(DsecFrames { files, calib, timestamps, rectify, events, options: EventFrameOptions { half_resolution: false, ..options } })
+        let mut frames = DsecFrames { files, calib, timestamps, rectify, events, options: EventFrameOptions { half_resolution: false, ..options }, camera, rgb: Vec::new() };
+        match camera {
+            Camera::Left => {}
+            Camera::Rgb => {
+                let missing = |path: PathBuf, what: &str| DataError::Missing { path, what: what.into() };
+                let root = frames.files.cam_to_cam.parent().and_then(Path::parent).unwrap_or(Path::new(".")).to_path_buf();
+                if frames.calib.rgb_camera.is_none() || frames.calib.rgb_q.is_none() {
+                    return Err(missing(frames.files.cam_to_cam.clone(), "`intrinsics.camRect1` and `disparity_to_depth.cams_12` (the RGB camera)"));
+                }
+                if frames.files.image_disparity.len() != frames.timestamps.len() {
+                    return Err(DataError::Invalid {
+                        path: root.join("disparity/image"),
+                        what: format!("{} image-disparity maps for {} disparity timestamps", frames.files.image_disparity.len(), frames.timestamps.len()),
+                    });
+                }
+                frames.rgb = frames.rgb_frames()?;
+                if frames.rgb.is_empty() {
+                    return Err(missing(root.join("images/timestamps.txt"), "the left RGB images and their timestamps (`images/left/rectified`)"));
+                }
+                frames.options.half_resolution = options.half_resolution;
+            }
+            Camera::Right => return Err(DataError::Invalid { path: frames.files.events.clone(), what: "the DSEC reader builds the left event camera's and the RGB camera's frames".into() }),
+        }
+        Ok(frames)
+    }
+
+    /// Frame `n` of the RGB camera (module docs).
+    fn rgb_frame(&self, n: usize, t_us: i64) -> Result<Frame> {
+        let (rgb_camera, q) = (self.calib.rgb_camera.expect("checked on open"), self.calib.rgb_q.expect("checked on open"));
+        let nearest = self.rgb.iter().min_by_key(|(t, _)| (t - t_us).unsigned_abs()).expect("checked on open");
+        if (nearest.0 - t_us).abs() > crate::frame::RGB_PAIRING_TOLERANCE_US {
+            return Err(DataError::Frame {
+                path: nearest.1.clone(),
+                frame: n,
+                what: format!("the nearest RGB image is {} ms from the disparity timestamp {t_us} µs", (nearest.0 - t_us).abs() / 1000),
+            });
+        }
+        let image = crate::rgb::RgbImage::read_png(&nearest.1)?;
+        if (image.width, image.height) != (rgb_camera.width, rgb_camera.height) {
+            return Err(DataError::Invalid { path: nearest.1.clone(), what: format!("image is {}×{}, camRect1 is {}×{}", image.width, image.height, rgb_camera.width, rgb_camera.height) });
+        }
+        let points = disparity_points(&self.files.image_disparity[n], &rgb_camera, &q)?;
+        let (image, camera) = if self.options.half_resolution { (image.half_size(), crate::rgb::half_size_camera(&rgb_camera)) } else { (image, rgb_camera) };
+        Ok(Frame {
+            sequence: self.files.sequence.clone(),
+            camera_side: Camera::Rgb,
+            index: n,
+            t_us,
+            camera,
+            points,
+            event_frame: lear_events::Frame { channels: 3, height: image.height, width: image.width, data: image.data },
+            cam_from_cam0: Isometry3::identity(),
+        })
     }
 
     /// The left RGB frames with their timestamps (for the RGB peer); empty without images.
@@ -265,7 +355,7 @@ impl FrameSource for DsecFrames {
     }
 
     fn camera_side(&self) -> Camera {
-        Camera::Left
+        self.camera
     }
 
     fn pose_count(&self) -> usize {
@@ -294,6 +384,9 @@ impl FrameSource for DsecFrames {
             frame: n,
             what: format!("only {} disparity maps", self.timestamps.len()),
         })?;
+        if self.camera == Camera::Rgb {
+            return Ok((self.rgb_frame(n, t_us)?, EventFrameStats { window_events: 0, filtered_events: 0 }));
+        }
         let camera = self.calib.event_camera;
         let (w, h) = (camera.width, camera.height);
         let rectify = |x: u16, y: u16| self.rectify.rectify(x, y, w, h);

@@ -3,7 +3,7 @@
 //! timestamp files) and read end to end: frames, the prepared file, samples.
 
 use lear_data::dsec::{DsecFiles, DsecFrames, read_cam_to_cam};
-use lear_data::{EventFrameOptions, FrameSource, PreparedSequence, SampleOptions, Targets, build_sample, prepare};
+use lear_data::{Camera, EventFrameOptions, FrameSource, ImageKind, PreparedSequence, SampleOptions, Targets, build_sample, prepare};
 use lear_depth::CropWindow;
 use lear_geom::Perturbation;
 
@@ -17,11 +17,11 @@ fn dsec_layout_reads_end_to_end() {
     let dir = write_dsec(root.path(), 4);
     let calib = read_cam_to_cam(&dir.join("calibration/cam_to_cam.yaml")).unwrap();
     assert_eq!((calib.event_camera.fx, calib.event_camera.width), (FX, W));
-    assert_eq!(calib.rgb_camera.unwrap().width, 1440);
+    assert_eq!(calib.rgb_camera.unwrap().width, RGB_W);
 
     let frames = DsecFrames::open(DsecFiles::in_dir(&dir).unwrap(), EventFrameOptions::default()).unwrap();
     assert_eq!(frames.frame_indices(), vec![1, 2, 3]);
-    assert_eq!(frames.rgb_frames().unwrap().len(), 1);
+    assert_eq!(frames.rgb_frames().unwrap().len(), 8);
     let (frame, stats) = frames.frame(2).unwrap();
     assert_eq!(frame.t_us, T_OFFSET + 200_000);
     assert!(stats.filtered_events > 0 && stats.filtered_events < stats.window_events, "{stats:?}");
@@ -65,4 +65,44 @@ fn bad_dsec_files_are_named() {
     std::fs::remove_file(dir.join("events/left/rectify_map.h5")).unwrap();
     let e = DsecFiles::in_dir(&dir).unwrap_err().to_string();
     assert!(e.contains("rectify_map.h5"), "{e}");
+}
+
+/// `DatasetDSECRGB` (§7.3): the left RGB image at every second index (the one on the disparity
+/// timestamp), half size with camRect1's intrinsics halved, the image-disparity cloud in the
+/// RGB camera as the map; prepared as `<seq>_rgb.h5` and sampled ImageNet-normalised.
+#[test]
+fn the_dsec_rgb_camera_pairs_every_second_image_with_the_image_disparity() {
+    let root = tempfile::tempdir().unwrap();
+    let dir = write_dsec(root.path(), 4);
+    let frames = DsecFrames::open_camera(DsecFiles::in_dir(&dir).unwrap(), EventFrameOptions::default(), Camera::Rgb).unwrap();
+    assert_eq!((frames.camera_side(), frames.frame_indices()), (Camera::Rgb, vec![1, 2, 3]));
+    let (frame, stats) = frames.frame(2).unwrap();
+    assert_eq!((frame.t_us, stats.window_events), (T_OFFSET + 200_000, 0));
+    let c = frame.camera;
+    assert_eq!((c.width, c.height, c.fx, c.fy, c.cx, c.cy), (RGB_W / 2, RGB_H / 2, RGB_FX / 2.0, RGB_FX / 2.0, 80.4 / 2.0, 63.3 / 2.0));
+    // Image 4 (frame 2 × 2): the wall's red is 40 + 4; half size keeps the uniform values.
+    let ev = &frame.event_frame;
+    assert_eq!((ev.channels, ev.width, ev.height), (3, RGB_W / 2, RGB_H / 2));
+    assert_eq!(ev.at(0, 2, 2), 44.0 / 255.0);
+    assert_eq!((ev.at(0, 30, 40), ev.at(1, 30, 40), ev.at(2, 30, 40)), (200.0 / 255.0, 180.0 / 255.0, 160.0 / 255.0));
+    // The map: every camRect1 pixel's depth, the box at 4 m on the axis.
+    assert_eq!(frame.points.len(), RGB_W * RGB_H);
+    let centre = frame.points.iter().find(|p| p.x.abs() < 0.02 && p.y.abs() < 0.02).expect("a point on the axis");
+    assert!((centre.z - 4.0).abs() < 0.01, "{centre:?}");
+
+    let out = tempfile::tempdir().unwrap();
+    let report = prepare(&frames, out.path(), 1, &|_, _| {}).unwrap();
+    assert!(report.out.ends_with("zurich_city_99_a_rgb.h5"), "{}", report.out.display());
+    let prepared = PreparedSequence::open(&report.out).unwrap();
+    assert_eq!(prepared.frame(1).unwrap(), frame);
+    let opts = SampleOptions { crop_width: 64, crop_height: 48, max_depth_m: 100.0, image: ImageKind::Rgb, ..SampleOptions::default() };
+    let crop = CropWindow::centre_test(RGB_W / 2, RGB_H / 2, 64, 48).unwrap();
+    let s = build_sample(&frame, &Perturbation { tx: 0.1, ty: 0.0, tz: 0.0, rx: 0.0, ry: 0.01, rz: 0.0 }, crop, &opts, Targets::Training).unwrap();
+    assert!((s.event_input.at(2, 0, 0) - (frame.event_frame.at(2, crop.row_off, crop.col_off) - 0.406) / 0.225).abs() < 1e-6);
+    assert!(s.gt.unwrap().edge_mask.data.iter().any(|&e| e), "the box's outline is an intensity edge");
+
+    // Without the image disparity, the RGB camera is refused with the folder named.
+    std::fs::remove_file(dir.join("disparity/image/000002.png")).unwrap();
+    let e = DsecFrames::open_camera(DsecFiles::in_dir(&dir).unwrap(), EventFrameOptions::default(), Camera::Rgb).err().unwrap().to_string();
+    assert!(e.contains("disparity/image") && e.contains("3 image-disparity maps for 4"), "{e}");
 }
