@@ -47,8 +47,10 @@ pub struct SimulateArgs {
     /// camera, `/ovc/rgb`; its other settings: `[standard_camera]` of `--config`) [default: none].
     #[arg(long)]
     standard_camera_hz: Option<f64>,
-    /// The standard camera in low light: a twentieth of the light at gain 20, a 20 ms exposure.
-    #[arg(long, requires = "standard_camera_hz")]
+    /// The rig in low light, a twentieth of the light: the event camera's log floor raised
+    /// (dark surfaces fire fewer events) with 5 Hz background noise; the standard camera at gain
+    /// 20 with a 20 ms exposure.
+    #[arg(long)]
     low_light: bool,
     /// TOML file of simulator settings (the keys of `resolved.toml`); flags override it.
     #[arg(long)]
@@ -99,7 +101,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         config.standard_camera.rate_hz = v;
     }
     if args.low_light {
-        config.standard_camera = config.standard_camera.low_light();
+        config = config.low_light();
     }
     config.validate().context("checking the simulator settings")?;
     let scene = match &args.scene {

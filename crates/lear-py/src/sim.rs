@@ -16,8 +16,9 @@ use crate::error::{Interrupt, lear_err, value_err};
 /// simulator's, or those of the settings file `config`), `noise` adds the sensor's noise
 /// events, `right_baseline_m` adds a right event camera that many metres to the right (M3ED's
 /// stereo layout), `standard_camera_hz` a standard (frame) camera at that rate (M3ED's OVC RGB
-/// camera, `/ovc/rgb`), `low_light` puts it in low light (a twentieth of the light at gain 20, a
-/// 20 ms exposure). Writes `<name>_data.h5`, `<name>_pose_gt.h5`, `<name>_global.pcd` (M3ED layout),
+/// camera, `/ovc/rgb`), `low_light` puts the rig in low light (a twentieth of the light: the
+/// event camera's log floor raised, with 5 Hz background noise; the standard camera at gain 20
+/// with a 20 ms exposure). Writes `<name>_data.h5`, `<name>_pose_gt.h5`, `<name>_global.pcd` (M3ED layout),
 /// the scene, the resolved settings and a preview PNG, each atomically; `name` defaults to
 /// `sim_<scene>_<seed>`. Runs without the GIL; Ctrl-C stops it (KeyboardInterrupt) and leaves
 /// none of the sequence's files (events, poses, map, preview) under a final name, but a
@@ -78,10 +79,7 @@ pub fn simulate<'py>(
         settings.standard_camera.rate_hz = v;
     }
     if low_light {
-        if !settings.standard_camera.enabled() {
-            return Err(value_err("low_light needs a standard camera (standard_camera_hz)".to_owned()));
-        }
-        settings.standard_camera = settings.standard_camera.low_light();
+        settings = settings.low_light();
     }
     let world = match &scene {
         Some(path) => Scene::from_file(path).map_err(lear_err)?,

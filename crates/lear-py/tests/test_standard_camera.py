@@ -19,6 +19,10 @@ def test_standard_camera_frames_in_the_m3ed_layout(tmp_path):
         assert f["/ovc/rgb/calib/T_to_prophesee_left"].shape == (4, 4)
 
 
-def test_low_light_needs_a_standard_camera(tmp_path):
-    with pytest.raises(ValueError, match="standard_camera_hz"):
-        lear.simulate(tmp_path, preset="indoor", seconds=0.1, width=64, height=48, low_light=True)
+def test_low_light_darkens_the_event_camera_too(tmp_path):
+    def events(name, **kw):
+        info = lear.simulate(tmp_path / name, preset="indoor", seconds=0.2, width=64, height=48, seed=4, **kw)
+        with h5py.File(info["data"], "r") as f:
+            return f["/prophesee/left/t"].shape[0]
+    # 5 Hz background noise on 3072 pixels over 0.2 s alone adds about 3000 events.
+    assert events("night", low_light=True) > events("day") + 1500

@@ -50,7 +50,22 @@ impl Default for EsimConfig {
     }
 }
 
+/// The light of [`EsimConfig::low_light`] and of the standard camera's
+/// ([`crate::StandardCameraConfig::low_light`]): a twentieth of the scene's.
+pub const LOW_LIGHT: f64 = 0.05;
+
 impl EsimConfig {
+    /// The event camera in low light: the scene at [`LOW_LIGHT`] of its intensity, i.e.
+    /// ln(ε + I·l) = ln(l) + ln(ε/l + I), the log floor ε raised by 1/l (dark surfaces lose
+    /// their contrast and fire fewer events), and 5 Hz shot noise with v2e's 0.1 Hz leak per
+    /// pixel (v2e's noisy preset: background activity rises in the dark).
+    pub fn low_light(mut self) -> Self {
+        self.log_eps /= LOW_LIGHT;
+        self.shot_noise_hz = 5.0;
+        self.leak_noise_hz = 0.1;
+        self
+    }
+
     /// The noisy variant (`lear simulate --noise`): 1 Hz shot noise and v2e's 0.1 Hz leak per
     /// pixel (v2e's "noisy" preset uses 5 Hz shot noise, which at 100 ms windows marks half of
     /// all pixels; 1 Hz is closer to an EVK4's background activity in daylight).
@@ -331,6 +346,21 @@ mod tests {
                 assert!(e.on && (e.t_us - expected).abs() <= 1, "{frames} frames: event {i} at {} µs, expected {expected}", e.t_us);
             }
         }
+    }
+
+    #[test]
+    fn low_light_flattens_dark_contrast_and_adds_background_noise() {
+        // A dark surface doubling its intensity, 0.01 → 0.02: Δln = ln(0.021 / 0.011) = 0.65 in
+        // daylight (two thresholds of 0.25), ln(0.04 / 0.03) = 0.29 at a twentieth of the light
+        // (one); a bright one, 0.4 → 0.8, keeps its ln 2 either way.
+        let (day, night) = (EsimConfig::default(), EsimConfig::default().low_light());
+        let step = |c: &EsimConfig, a: f32, b: f32| {
+            let l = log_frame(&[a, b], c.log_eps);
+            l[1] - l[0]
+        };
+        assert!((step(&day, 0.01, 0.02) - 0.647).abs() < 1e-3 && (step(&night, 0.01, 0.02) - 0.288).abs() < 1e-3);
+        assert!((step(&day, 0.4, 0.8) - step(&night, 0.4, 0.8)).abs() < 0.05);
+        assert_eq!((night.shot_noise_hz, night.leak_noise_hz, day.shot_noise_hz), (5.0, 0.1, 0.0));
     }
 
     #[test]

@@ -238,6 +238,13 @@ impl EventLoopState {
 }
 
 impl SimConfig {
+    /// The whole rig in low light (`lear simulate --low-light`): the event camera's
+    /// ([`EsimConfig::low_light`]) and the standard camera's
+    /// ([`crate::StandardCameraConfig::low_light`]) settings at a twentieth of the light.
+    pub fn low_light(self) -> Self {
+        SimConfig { esim: self.esim.clone().low_light(), standard_camera: self.standard_camera.low_light(), ..self }
+    }
+
     /// Checks the settings; errors name the field.
     pub fn validate(&self) -> Result<(), SimError> {
         let bad = |field, reason: String| Err(SimError::Config { field, reason });

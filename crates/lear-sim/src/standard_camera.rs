@@ -59,7 +59,7 @@ impl StandardCameraConfig {
     /// The low-light setting: a twentieth of the light, gain 20 (the same mean brightness, much
     /// more noise), a longer exposure (more blur).
     pub fn low_light(self) -> Self {
-        StandardCameraConfig { light: 0.05, gain: 20.0, exposure_us: 20_000, ..self }
+        StandardCameraConfig { light: crate::esim::LOW_LIGHT, gain: 20.0, exposure_us: 20_000, ..self }
     }
 
     /// Whether the run has a standard camera.
