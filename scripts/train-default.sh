@@ -13,7 +13,15 @@
 # STEPS=N stops each stage's sitting at step N. A run folder made by an earlier recipe is refused
 # on resume ("trained with another configuration"): move it aside.
 #
-# Usage: scripts/train-default.sh [stage ...]      stages: data lear evloc eval export (default: all)
+# The RGB peer's three-way comparison (docs/rgb.md) adds three stages, not run by default:
+# `rgb-data` simulates the same sequences again with a 10 Hz standard camera (the events and
+# maps are those of the first simulation: the camera's frames are rendered after the event
+# loop) and the test sequences in low light, and prepares the RGB camera's frames beside the
+# event frames; `i2dloc` trains I2D-Loc at EVLoc's budget; `compare` evaluates I2D-Loc, EVLoc
+# and LEAR on the day and the low-light test sequences.
+#
+# Usage: scripts/train-default.sh [stage ...]      stages: data lear evloc eval export (default: all),
+#                                                  rgb-data i2dloc compare
 #   RUNS=DIR          where everything is written [default: $HOME/lear-default-runs]
 #   LEAR=BIN          the lear binary [default: target/release/lear]
 #   BACKEND=flex|tch  the training backend (tch: a `scripts/build-tch.sh build --release` binary)
@@ -69,7 +77,30 @@ finished() {
     steps=$(sed -n 's/^steps *= *//p' "$configs/$1.toml")
     [ -d "$runs/$1/checkpoints/step-$(printf %08d "$steps")" ]
 }
-for arch in lear evloc; do
+if has rgb-data; then
+    for entry in $train_sequences $test_sequences; do
+        preset="${entry%%:*}"; seed="${entry##*:}"; name="sim_${preset}_${seed}"
+        if [ ! -f "$runs/sim-rgb/$name/${name}_pose_gt.h5" ]; then
+            while [ "$(jobs -rp | wc -l)" -ge "${SIM_JOBS:-1}" ]; do wait -n; done
+            "$lear" simulate --preset "$preset" --seed "$seed" --seconds 8 --width 640 --height 360 --standard-camera-hz 10 --out "$runs/sim-rgb/$name" &
+        fi
+    done
+    for entry in $test_sequences; do
+        preset="${entry%%:*}"; seed="${entry##*:}"; name="sim_${preset}_${seed}"
+        if [ ! -f "$runs/sim-night/$name/${name}_pose_gt.h5" ]; then
+            while [ "$(jobs -rp | wc -l)" -ge "${SIM_JOBS:-1}" ]; do wait -n; done
+            "$lear" simulate --preset "$preset" --seed "$seed" --seconds 8 --width 640 --height 360 --standard-camera-hz 10 --low-light --out "$runs/sim-night/$name" &
+        fi
+    done
+    for job in $(jobs -p); do wait "$job"; done
+    "$lear" prepare m3ed "$runs/sim-rgb" --camera rgb --out "$runs/prepared" --range indoor
+    "$lear" dataset info "$runs/prepared" --description "$configs/dataset.toml" --image rgb --preview "$runs/prepared/preview-rgb.png"
+    for camera in left rgb; do
+        "$lear" prepare m3ed "$runs/sim-night" --camera "$camera" --out "$runs/prepared-night" --range indoor
+    done
+fi
+
+for arch in lear evloc i2dloc; do
     if has "$arch"; then
         train "$arch-warmup"
         # Stage 2 starts from the finished warm-up only (a resumed stage 2 reads its checkpoint).
@@ -85,6 +116,17 @@ if has eval; then
     for arch in lear evloc; do
         [ -d "$runs/$arch" ] || continue
         "$lear" eval --checkpoint "$runs/$arch" --split test --seed 7 --backend "$backend" --out "$runs/$arch/eval-test"
+    done
+fi
+
+if has compare; then
+    # Day: the test split of the training data; night: the low-light copies of the test sequences.
+    # The same initial poses (seed 7) for every network and light.
+    for arch in i2dloc evloc lear; do
+        [ -d "$runs/$arch" ] || continue
+        "$lear" eval --checkpoint "$runs/$arch" --split test --seed 7 --backend "$backend" --out "$runs/compare/$arch-day"
+        "$lear" eval --checkpoint "$runs/$arch" --data "$runs/prepared-night" --description "$configs/dataset-test.toml" \
+            --split test --seed 7 --backend "$backend" --out "$runs/compare/$arch-night"
     done
 fi
 
