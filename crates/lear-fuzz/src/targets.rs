@@ -253,7 +253,7 @@ fn seed_m3ed(dir: &Path) -> anyhow::Result<lear_data::M3edFiles> {
 }
 
 /// Two frames of each event camera, as `lear prepare m3ed --camera left|right` builds them,
-/// and two of the standard camera.
+/// two of the standard camera as read, and two as `--camera rgb` builds them.
 fn read_m3ed(dir: &Path) -> Result<(), String> {
     use lear_data::FrameSource;
     let files = lear_data::M3edFiles::named(dir, "sim_fuzz").map_err(|e| e.to_string())?;
@@ -262,7 +262,7 @@ fn read_m3ed(dir: &Path) -> Result<(), String> {
             ok(rgb.frame(k))?;
         }
     }
-    for camera in [lear_data::Camera::Left, lear_data::Camera::Right] {
+    for camera in [lear_data::Camera::Left, lear_data::Camera::Right, lear_data::Camera::Rgb] {
         let sequence = lear_data::M3edSequence::open(files.clone(), camera).map_err(|e| e.to_string())?;
         let frames = lear_data::M3edFrames::new(sequence, lear_data::MapRange::Indoor, lear_data::EventFrameOptions::default());
         for n in frames.frame_indices().into_iter().take(2) {
@@ -317,7 +317,13 @@ fn read_dsec(dir: &Path) -> Result<(), String> {
     for n in frames.frame_indices().into_iter().take(2) {
         ok(frames.frame(n))?;
     }
-    ok(frames.rgb_frames())
+    ok(frames.rgb_frames())?;
+    let files = lear_data::dsec::DsecFiles::in_dir(&dir.join("zurich_city_99_a")).map_err(|e| e.to_string())?;
+    let rgb = lear_data::dsec::DsecFrames::open_camera(files, lear_data::EventFrameOptions::default(), lear_data::Camera::Rgb).map_err(|e| e.to_string())?;
+    for n in rgb.frame_indices().into_iter().take(2) {
+        ok(rgb.frame(n))?;
+    }
+    Ok(())
 }
 
 fn read_mvsec(dir: &Path) -> Result<(), String> {
