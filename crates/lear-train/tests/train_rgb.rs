@@ -8,16 +8,20 @@ use std::path::{Path, PathBuf};
 use burn::tensor::Device;
 use lear_data::description::{DatasetDescription, SequenceEntry, SequenceSplit};
 use lear_data::prepare::prepare_m3ed;
-use lear_data::{Camera, Draw, EventFrameOptions, ImageKind, Loader, LoaderConfig, M3edFiles, MapRange, PrepareOptions, Split, Targets};
+use lear_data::{Camera, EventFrameOptions, ImageKind, M3edFiles, MapRange, PrepareOptions};
 use lear_net::BackboneEvent;
 use lear_sim::{LidarConfig, M3edWriter, SimConfig, StandardCameraConfig, preset, simulate};
 use lear_train::checkpoint::RunDir;
 use lear_train::config::{Arch, NetSize, OptimizerConfig};
-use lear_train::eval_run::{EvalRequest, run_eval};
+use lear_train::eval_run::run_eval;
 use lear_train::train::{Trainer, open_dataset};
 use lear_train::{TrainConfig, train};
 
 const SEQ: &str = "sim_indoor_3";
+
+#[path = "common/batches.rs"]
+mod batches;
+use batches::{first_batch, test_split_request};
 
 /// One simulated indoor sequence (1.6 s, 192×144) with a 10 Hz standard camera, its RGB
 /// camera prepared (96×72 frames), and a temporal-split description.
@@ -62,17 +66,7 @@ fn i2dloc_overfits_rgb_samples_trains_and_evaluates() {
     config.validate(Path::new("test")).unwrap();
     let dataset = open_dataset(&config).unwrap();
     assert!(dataset.sequences.iter().all(|s| s.meta.camera == Camera::Rgb));
-    let loader = LoaderConfig {
-        batch_size: 2,
-        seed: 1,
-        epoch: 0,
-        workers: 1,
-        prefetch: 1,
-        sample: config.sample_options(),
-        targets: Targets::Training,
-        draw: Draw::Train { perturbation: config.perturbation.range(), ramp: None, augment: config.augment },
-    };
-    let samples = Loader::new(&dataset, dataset.frames(Split::Train), loader).unwrap().next().unwrap().unwrap();
+    let samples = first_batch(&config);
     assert!(samples.iter().all(|s| s.event_input.channels == 3));
     let device = Device::flex();
     let mut trainer = Trainer::<BackboneEvent>::new(&config, &device).unwrap();
@@ -89,21 +83,7 @@ fn i2dloc_overfits_rgb_samples_trains_and_evaluates() {
     let saved = lear_train::checkpoint::read_checkpoint_config(&run.checkpoint(4)).unwrap();
     assert_eq!((saved.arch, saved.image()), (Arch::I2dloc, ImageKind::Rgb));
     let out = root.path().join("eval");
-    let request = EvalRequest {
-        checkpoint: run.root.clone(),
-        data: None,
-        description: None,
-        split: Split::Test,
-        init_poses: None,
-        seed: 1,
-        iters: None,
-        max_frames: 0,
-        figure_frames: 1,
-        out: out.clone(),
-        workers: 1,
-        flow_match: Default::default(),
-        flow_source: Default::default(),
-    };
+    let request = test_split_request(&run.root, &out, 1, None);
     let result = run_eval(&request, &device, &mut |_, _, _| {}).unwrap();
     assert_eq!(result.frames.len(), dataset.test.len());
     assert!(result.frames.iter().all(|f| f.epe.is_finite()));

@@ -8,12 +8,12 @@ use std::path::{Path, PathBuf};
 use burn::tensor::Device;
 use lear_data::description::{DatasetDescription, SequenceEntry, SequenceSplit};
 use lear_data::prepare::prepare_m3ed;
-use lear_data::{Camera, Draw, EventFrameOptions, Loader, LoaderConfig, M3edFiles, MapRange, PrepareOptions, Split, Targets};
+use lear_data::{Camera, EventFrameOptions, M3edFiles, MapRange, PrepareOptions, Split};
 use lear_net::BackboneEvent;
 use lear_sim::{LidarConfig, M3edWriter, SimConfig, preset, simulate};
 use lear_train::checkpoint::RunDir;
 use lear_train::config::{Arch, NetSize, OptimizerConfig, PerturbationConfig};
-use lear_train::eval_run::{EvalRequest, run_eval};
+use lear_train::eval_run::run_eval;
 use lear_train::train::{Trainer, open_dataset};
 use lear_train::{Event, TrainConfig, train};
 
@@ -68,21 +68,9 @@ fn tiny_config(data: &Path, description: &Path) -> TrainConfig {
     }
 }
 
-/// The first training batch (two samples, loader seed 1, no curriculum) of `config`'s dataset.
-fn first_batch(config: &TrainConfig) -> Vec<lear_data::Sample> {
-    let dataset = open_dataset(config).unwrap();
-    let loader = LoaderConfig {
-        batch_size: 2,
-        seed: 1,
-        epoch: 0,
-        workers: 1,
-        prefetch: 1,
-        sample: config.sample_options(),
-        targets: Targets::Training,
-        draw: Draw::Train { perturbation: config.perturbation.range(), ramp: None, augment: config.augment },
-    };
-    Loader::new(&dataset, dataset.frames(Split::Train), loader).unwrap().next().unwrap().unwrap()
-}
+#[path = "common/batches.rs"]
+mod batches;
+use batches::{first_batch, test_split_request};
 
 #[path = "common/run_compare.rs"]
 mod run_compare;
@@ -201,21 +189,7 @@ fn a_stopped_and_resumed_run_equals_an_uninterrupted_one_and_evaluates() {
 
     // Evaluation of the run's best checkpoint on the test split.
     let out = root.path().join("eval");
-    let request = EvalRequest {
-        checkpoint: whole.root.clone(),
-        data: None,
-        description: None,
-        split: Split::Test,
-        init_poses: None,
-        seed: 0,
-        iters: Some(3),
-        max_frames: 0,
-        figure_frames: 1,
-        out: out.clone(),
-        workers: 1,
-        flow_match: Default::default(),
-        flow_source: Default::default(),
-    };
+    let request = test_split_request(&whole.root, &out, 0, Some(3));
     let result = run_eval(&request, &device, &mut |_, _, _| {}).unwrap();
     let test_frames = open_dataset(&config).unwrap().test.len();
     assert!(test_frames > 0);
