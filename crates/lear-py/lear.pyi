@@ -143,7 +143,7 @@ def simulate(
     low_light: bool = False,
 ) -> dict:
     """A synthetic sequence in the M3ED layout (``lear simulate``; ``standard_camera_hz`` adds a
-    frame camera, M3ED's ``/ovc/rgb``, ``low_light`` dims it); the paths and counts, and
+    frame camera, M3ED's ``/ovc/rgb``, ``low_light`` dims the rig: both cameras); the paths and counts, and
     ``resumed_at_s`` (the simulated time it went on from, or None) and ``discarded_checkpoint``
     (why a checkpoint found was not used, or None). A run stopped by Ctrl-C goes on from its
     checkpoint when called again with the same arguments."""
@@ -187,7 +187,7 @@ def localize(
     iters: Optional[int] = None,
     flow2pose: str = "official",
     passes: int = 1,
-    camera: str = "left",
+    camera: Optional[str] = None,
     name: Optional[str] = None,
     backend: Optional[str] = None,
     size: Optional[Tuple[int, int]] = None,
@@ -199,5 +199,6 @@ def localize(
     max_contraction: float = 0.5,
     figure_frames: Sequence[int] = (),
 ) -> dict:
-    """``lear localize`` on a sequence folder (the flags of the same names); writes its files
-    into ``out`` and returns ``summary.json`` as a dict."""
+    """``lear localize`` on a sequence folder (the flags of the same names; ``camera`` is
+    ``"left"``, ``"right"`` or ``"rgb"``, by default the model's input); writes its files into
+    ``out`` and returns ``summary.json`` as a dict."""

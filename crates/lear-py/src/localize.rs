@@ -172,10 +172,12 @@ fn single_init(pose: &[f64]) -> PyResult<(usize, Perturbation)> {
 /// (KeyboardInterrupt; nothing is written). The other arguments are the command's flags of
 /// the same names: `size` (width, height) is `--size`, `epe` builds the GT flow for the EPE,
 /// `gt_flow` refines with it (no network), `probe_*` and `max_contraction` set tracking's
-/// convergence probe, `figure_frames` the GT ids whose per-iteration figures are drawn.
-/// Returns `summary.json` as a dict.
+/// convergence probe, `figure_frames` the GT ids whose per-iteration figures are drawn;
+/// `camera` is `"left"`, `"right"` or `"rgb"` (the RGB camera, for a model on RGB frames),
+/// by default the model's (left for an event model, rgb for an RGB one). Returns
+/// `summary.json` as a dict.
 #[pyfunction]
-#[pyo3(signature = (sequence, out, model="default", init_poses=None, init_pose=None, track=false, seed=0, max_r_deg=5.0, max_t=0.5, iters=None, flow2pose="official", passes=1, camera="left", name=None, backend=None, size=None, epe=false, gt_flow=false, probe_every=LockOptions::default().probe_every, probe_deg=LockOptions::default().probe_deg, probe_m=LockOptions::default().probe_m, max_contraction=LockOptions::default().max_contraction, figure_frames=Vec::new()))]
+#[pyo3(signature = (sequence, out, model="default", init_poses=None, init_pose=None, track=false, seed=0, max_r_deg=5.0, max_t=0.5, iters=None, flow2pose="official", passes=1, camera=None, name=None, backend=None, size=None, epe=false, gt_flow=false, probe_every=LockOptions::default().probe_every, probe_deg=LockOptions::default().probe_deg, probe_m=LockOptions::default().probe_m, max_contraction=LockOptions::default().max_contraction, figure_frames=Vec::new()))]
 #[allow(clippy::too_many_arguments)] // the flags of `lear localize`
 pub fn localize<'py>(
     py: Python<'py>,
@@ -191,7 +193,7 @@ pub fn localize<'py>(
     iters: Option<usize>,
     flow2pose: &str,
     passes: usize,
-    camera: &str,
+    camera: Option<&str>,
     name: Option<String>,
     backend: Option<&str>,
     size: Option<(usize, usize)>,
@@ -220,7 +222,7 @@ pub fn localize<'py>(
             return Err(value_err(format!("{name} = {v}: expected a positive number")));
         }
     }
-    let camera: Camera = camera.parse().map_err(|e: String| value_err(e))?;
+    let camera: Option<Camera> = camera.map(|c| c.parse().map_err(|e: String| value_err(e))).transpose()?;
     let single = init_pose.as_deref().map(single_init).transpose()?;
     let (init, source) = if track {
         let range = PerturbationRange { max_r_deg, max_t };
@@ -238,11 +240,12 @@ pub fn localize<'py>(
         return Err(value_err("no initial poses: give init_poses (CSV), init_pose (frame, tx, ty, tz, rx, ry, rz) or track=True"));
     };
     let tracking = track;
-    let request = LocalizeRequest { sequence, name, camera, init, refine, keep_iterations_of: figure_frames };
     let source_model = model_source(model);
     let interrupt = Interrupt::default();
     let summary = py.detach(|| -> Result<String, LocalizeError> {
         let model = Model::load(&source_model, &device)?;
+        let camera = camera.unwrap_or(Camera::for_image(model.image()));
+        let request = LocalizeRequest { sequence, name, camera, init, refine, keep_iterations_of: figure_frames };
         let frames = open_sequence(&request, &model)?;
         let output = run_localize(&model, &frames, &request, &source, &device, &mut |_, _, _| interrupt.poll())?;
         let summary = summarise(&output, &model.weights.display().to_string(), model.arch.name(), tracking);
