@@ -228,7 +228,10 @@ pub(crate) fn print_summary(output: &LocalizeOutput, s: &LocalizeSummary) {
     println!("  initial        {:>9.2} cm {:>9.3}° {:>9.2} cm {:>9.3}°", s.init_median_trans_cm, s.init_median_rot_deg, s.init_mean_trans_cm, s.init_mean_rot_deg);
     println!("  refined        {:>9.2} cm {:>9.3}° {:>9.2} cm {:>9.3}°", s.median_trans_cm, s.median_rot_deg, s.mean_trans_cm, s.mean_rot_deg);
     if s.epe_median.is_finite() {
-        println!("  EPE (median of frame means) {:.2} px; a zero flow's {:.2} px", s.epe_median, s.zero_flow_epe_median);
+        println!(
+            "  EPE (median of frame means) {:.2} px; a zero flow's {:.2} px; flow gain {:.2}, correlation {:.2} against the GT flow",
+            s.epe_median, s.zero_flow_epe_median, s.flow_gain_median, s.flow_correlation_median
+        );
     }
     println!(
         "  {:.2} frames/s over {:.1} s; per frame: input {:.0} ms, encoding {:.0} ms, iterations {:.0} ms, Flow2Pose {:.0} ms",

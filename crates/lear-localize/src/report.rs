@@ -94,6 +94,10 @@ pub struct LocalizeSummary {
     pub epe_median: f64,
     /// The same median for a zero flow (the GT flow's own length), px: the EPE baseline.
     pub zero_flow_epe_median: f64,
+    /// Median of the frames' flow gain against the GT flow (lear-train's `FrameResult::flow_gain`).
+    pub flow_gain_median: f64,
+    /// Median of the frames' flow correlation with the GT flow.
+    pub flow_correlation_median: f64,
     /// Tracking: whether the lock held over every frame.
     pub locked: Option<bool>,
     /// Tracking: the GT id where the lock was lost.
@@ -146,6 +150,8 @@ pub fn summarise(output: &LocalizeOutput, model: &str, arch: &str, tracking: boo
         median_centre_cm: median(&out(|e| e.camera_centre_cm)),
         epe_median: median(&frames.iter().map(|f| f.refined.result.epe).collect::<Vec<_>>()),
         zero_flow_epe_median: median(&frames.iter().map(|f| f.refined.result.zero_flow_epe).collect::<Vec<_>>()),
+        flow_gain_median: median(&frames.iter().map(|f| f.refined.result.flow_gain).collect::<Vec<_>>()),
+        flow_correlation_median: median(&frames.iter().map(|f| f.refined.result.flow_correlation).collect::<Vec<_>>()),
         locked: tracking.then_some(output.lost_at.is_none()),
         lost_at: output.lost_at,
         median_contraction: (!contractions.is_empty()).then(|| median(&contractions)),
@@ -154,7 +160,7 @@ pub fn summarise(output: &LocalizeOutput, model: &str, arch: &str, tracking: boo
 }
 
 /// The columns of `errors.csv`.
-pub const ERROR_COLUMNS: [&str; 20] = [
+pub const ERROR_COLUMNS: [&str; 22] = [
     "id",
     "timestamp_s",
     "status",
@@ -168,6 +174,8 @@ pub const ERROR_COLUMNS: [&str; 20] = [
     "matches",
     "inliers",
     "epe",
+    "flow_gain",
+    "flow_correlation",
     "input_ms",
     "encode_ms",
     "iterate_ms",
@@ -207,6 +215,8 @@ pub fn write_errors_csv(path: &Path, frames: &[&LocalizedFrame]) -> Result<()> {
             r.matches.to_string(),
             r.inliers.to_string(),
             cell(r.epe),
+            cell(r.flow_gain),
+            cell(r.flow_correlation),
             cell(f.refined.build_ms),
             cell(r.encode_ms),
             cell(r.iterate_ms),

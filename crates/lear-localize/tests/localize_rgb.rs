@@ -59,8 +59,18 @@ fn an_rgb_model_localises_the_rgb_camera_and_refuses_events() {
     request.refine.flow_source = lear_train::eval::FlowSource::GroundTruth;
     let output = localize(&model, &frames, &request, Path::new("rows"), &device, &mut |_, _, _| ControlFlow::Continue(())).unwrap();
     for f in &output.frames {
-        let e = f.refined.result.refined.as_ref().expect("a pose from the GT flow");
-        assert!(e.translation_cm < 3.0 && e.rotation_deg < 0.5, "frame {}: {e:?}", f.refined.result.index);
+        let r = &f.refined.result;
+        let e = r.refined.as_ref().expect("a pose from the GT flow");
+        assert!(e.translation_cm < 3.0 && e.rotation_deg < 0.5, "frame {}: {e:?}", r.index);
+        // The GT flow against itself: gain and correlation 1.
+        assert!((r.flow_gain - 1.0).abs() < 1e-9 && (r.flow_correlation - 1.0).abs() < 1e-9, "{r:?}");
+    }
+    // A zero flow: gain 0, correlation 0 (no direction), its EPE the GT flow's length.
+    request.refine.flow_source = lear_train::eval::FlowSource::Zero;
+    let output = localize(&model, &frames, &request, Path::new("rows"), &device, &mut |_, _, _| ControlFlow::Continue(())).unwrap();
+    for f in &output.frames {
+        let r = &f.refined.result;
+        assert_eq!((r.flow_gain, r.flow_correlation, r.epe), (0.0, 0.0, r.zero_flow_epe), "{r:?}");
     }
 
     // An event model is refused on the RGB camera.

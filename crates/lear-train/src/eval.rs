@@ -84,6 +84,13 @@ pub struct FrameResult {
     /// Mean length of the GT flow over the same pixels, px: the EPE of a zero flow, the
     /// baseline [`FrameResult::epe`] is read against.
     pub zero_flow_epe: f64,
+    /// The least-squares factor of the GT flow in the flow, Σ f·g / Σ g·g over the same
+    /// pixels (1: the flow's component along the GT is all of it; 0: none; NaN without GT).
+    pub flow_gain: f64,
+    /// The cosine of the flow and the GT flow over the same pixels, Σ f·g / (‖f‖ ‖g‖).
+    /// A gain near 1 with a low correlation is a flow of the right size and the wrong shape
+    /// (docs/localize.md: a spatially coherent error moves the pose).
+    pub flow_correlation: f64,
     /// Pixels with a non-zero GT flow.
     pub gt_pixels: usize,
     /// Of those, F1 outliers: EPE > 3 px and EPE/‖g‖ > 5 %.
@@ -222,11 +229,16 @@ pub fn evaluate_sample(
     // EPE and F1 over the pixels with a non-zero (integer) GT flow (§9).
     let hw = h * w;
     let (mut sum, mut gt_length, mut gt_pixels, mut outliers) = (0.0f64, 0.0f64, 0usize, 0usize);
+    let (mut fg, mut gg, mut ff) = (0.0f64, 0.0f64, 0.0f64);
     let no_flow = Vec::new();
     let gt_flow_data = sample.gt.as_ref().map_or(&no_flow, |gt| &gt.flow.data);
     for (i, g) in gt_flow_data.iter().enumerate() {
         if g[0] != 0.0 || g[1] != 0.0 {
             let (du, dv) = (f64::from(flow[i] - g[0]), f64::from(flow[hw + i] - g[1]));
+            let (fu, fv, gu, gv) = (f64::from(flow[i]), f64::from(flow[hw + i]), f64::from(g[0]), f64::from(g[1]));
+            fg += fu * gu + fv * gv;
+            gg += gu * gu + gv * gv;
+            ff += fu * fu + fv * fv;
             let epe = (du * du + dv * dv).sqrt();
             let mag = f64::from(g[0]).hypot(f64::from(g[1]));
             sum += epe;
@@ -237,6 +249,9 @@ pub fn evaluate_sample(
     }
     let epe = if gt_pixels > 0 { sum / gt_pixels as f64 } else { f64::NAN };
     let zero_flow_epe = if gt_pixels > 0 { gt_length / gt_pixels as f64 } else { f64::NAN };
+    let flow_gain = if gg > 0.0 { fg / gg } else { f64::NAN };
+    // A zero flow has no direction: its correlation is 0, not NaN.
+    let flow_correlation = if gg > 0.0 { if ff > 0.0 { fg / (ff * gg).sqrt() } else { 0.0 } } else { f64::NAN };
     let depth_pixels = batch.depth_values.iter().filter(|&&d| d > 0.0).count();
 
     let true_gt_from_init = sample.perturbation.gt_from_init();
@@ -304,6 +319,8 @@ pub fn evaluate_sample(
             index: sample.index,
             epe,
             zero_flow_epe,
+            flow_gain,
+            flow_correlation,
             gt_pixels,
             outliers,
             depth_pixels,
@@ -362,6 +379,10 @@ pub struct Summary {
     pub epe_median: f64,
     /// The same median for a zero flow (the GT flow's own length), px.
     pub zero_flow_epe_median: f64,
+    /// Median over frames of [`FrameResult::flow_gain`].
+    pub flow_gain_median: f64,
+    /// Median over frames of [`FrameResult::flow_correlation`].
+    pub flow_correlation_median: f64,
     /// F1: outlier percentage over all GT pixels of all frames.
     pub f1_percent: f64,
     /// Mean over frames of inliers / depth pixels.
@@ -428,6 +449,8 @@ pub fn summarise(frames: &[FrameResult]) -> Summary {
         median_centre_cm: median(&refined(|e| e.camera_centre_cm)),
         epe_median: median(&frames.iter().map(|f| f.epe).collect::<Vec<_>>()),
         zero_flow_epe_median: median(&frames.iter().map(|f| f.zero_flow_epe).collect::<Vec<_>>()),
+        flow_gain_median: median(&frames.iter().map(|f| f.flow_gain).collect::<Vec<_>>()),
+        flow_correlation_median: median(&frames.iter().map(|f| f.flow_correlation).collect::<Vec<_>>()),
         f1_percent: if gt_pixels > 0 { 100.0 * outliers as f64 / gt_pixels as f64 } else { f64::NAN },
         inlier_rate: mean(&frames.iter().map(|f| if f.depth_pixels > 0 { f.inliers as f64 / f.depth_pixels as f64 } else { 0.0 }).collect::<Vec<_>>()),
         encode_ms: mean(&frames.iter().map(|f| f.encode_ms).collect::<Vec<_>>()),

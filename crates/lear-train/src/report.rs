@@ -13,7 +13,7 @@ use crate::eval::{FrameResult, Summary, camera_centre, summarise};
 use crate::metrics_log::cell;
 
 /// The columns of `frames.csv`.
-pub const FRAME_COLUMNS: [&str; 26] = [
+pub const FRAME_COLUMNS: [&str; 28] = [
     "sequence",
     "index",
     "epe",
@@ -40,6 +40,8 @@ pub const FRAME_COLUMNS: [&str; 26] = [
     "refined_y",
     "refined_z",
     "zero_flow_epe",
+    "flow_gain",
+    "flow_correlation",
 ];
 
 /// Writes `frames.csv` to `path`.
@@ -79,6 +81,8 @@ pub fn write_frames_csv(path: &Path, frames: &[FrameResult]) -> Result<()> {
             opt(refined.map(|c| c.y)),
             opt(refined.map(|c| c.z)),
             cell(f.zero_flow_epe),
+            cell(f.flow_gain),
+            cell(f.flow_correlation),
         ])
         .map_err(csv_err)?;
     }
@@ -142,12 +146,12 @@ pub fn table(label: &str, sequences: &[(String, Summary)], all: &Summary) -> Str
     let f = |v: f64, p: usize| if v.is_finite() { format!("{v:.p$}") } else { "–".into() };
     let mut out = String::new();
     let _ = writeln!(out, "{label}: median (mean) errors; t = ‖t̂ − T_s‖, official t = the code's biased metric (lear-reference §9)\n");
-    let _ = writeln!(out, "| sequence | frames | failed | initial t (cm) / R (°) | t (cm) / R (°) | mean t / R | official t (cm) | EPE (px) | zero-flow EPE (px) | F1 (%) |");
-    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(out, "| sequence | frames | failed | initial t (cm) / R (°) | t (cm) / R (°) | mean t / R | official t (cm) | EPE (px) | zero-flow EPE (px) | F1 (%) | flow gain / correlation |");
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|");
     let row = |out: &mut String, name: &str, s: &Summary| {
         let _ = writeln!(
             out,
-            "| {name} | {} | {} | {} / {} | {} / {} | {} / {} | {} | {} | {} | {} |",
+            "| {name} | {} | {} | {} / {} | {} / {} | {} / {} | {} | {} | {} | {} | {} / {} |",
             s.frames,
             s.failures,
             f(s.init_median_trans_cm, 2),
@@ -160,6 +164,8 @@ pub fn table(label: &str, sequences: &[(String, Summary)], all: &Summary) -> Str
             f(s.epe_median, 2),
             f(s.zero_flow_epe_median, 2),
             f(s.f1_percent, 1),
+            f(s.flow_gain_median, 2),
+            f(s.flow_correlation_median, 2),
         );
     };
     for (name, s) in sequences {
