@@ -121,12 +121,15 @@ fi
 
 if has compare; then
     # Day: the test split of the training data; night: the low-light copies of the test sequences.
-    # The same initial poses (seed 7) for every network and light.
+    # One set of initial-pose CSVs (seed 7, the official format: row k is test frame k of its
+    # sequence) for every network and light.
+    init="$runs/compare/init-poses"
+    [ -d "$init" ] || "$lear" init-poses generate --dataset "$runs/prepared" --description "$configs/dataset-test.toml" --seed 7 --out "$init"
     for arch in i2dloc evloc lear; do
         [ -d "$runs/$arch" ] || continue
-        "$lear" eval --checkpoint "$runs/$arch" --split test --seed 7 --backend "$backend" --out "$runs/compare/$arch-day"
+        "$lear" eval --checkpoint "$runs/$arch" --split test --init-poses "$init" --backend "$backend" --out "$runs/compare/$arch-day"
         "$lear" eval --checkpoint "$runs/$arch" --data "$runs/prepared-night" --description "$configs/dataset-test.toml" \
-            --split test --seed 7 --backend "$backend" --out "$runs/compare/$arch-night"
+            --split test --init-poses "$init" --backend "$backend" --out "$runs/compare/$arch-night"
     done
 fi
 

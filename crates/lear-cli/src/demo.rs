@@ -53,6 +53,9 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
     let device = args.backend.device();
     let model = Model::load(&args.model, &device).context("loading the model")?;
+    if model.image() != lear_data::ImageKind::Events {
+        anyhow::bail!("{}: the demo localises an event camera, this model reads RGB frames (use `lear localize --input rgb` on a sequence with a standard camera)", model.weights.display());
+    }
     let (width, height) = crate::train::parse_size(&args.sensor).context("--sensor")?;
 
     let sim_dir = args.out.join("sim");

@@ -28,7 +28,7 @@ pub struct LocalizeArgs {
     /// The sequence's name, when the folder holds several.
     #[arg(long)]
     pub name: Option<String>,
-    /// The event camera: left or right (with `--input events`).
+    /// The camera: the event camera left or right, or rgb (the same as `--input rgb`).
     #[arg(long, default_value = "left")]
     pub camera: Camera,
     /// The frames to localise: `events` (the event camera of --camera) or `rgb` (the sequence's
@@ -162,10 +162,15 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
         ..RefineOptions::default()
     };
     let tracking = matches!(init, InitPoses::Track { .. });
-    let camera = match args.input.unwrap_or(model.image()) {
-        ImageKind::Events if args.camera == Camera::Rgb => bail!("--camera rgb: use --input rgb for the RGB camera"),
-        ImageKind::Events => args.camera,
-        ImageKind::Rgb => Camera::Rgb,
+    // `--camera rgb` is `--input rgb`; a model of the other input is refused when the
+    // sequence is opened, naming its weights.
+    let camera = match (args.input, args.camera) {
+        (Some(ImageKind::Rgb), Camera::Right) => bail!("--input rgb reads the RGB camera: --camera right is for event frames"),
+        (Some(ImageKind::Events), Camera::Rgb) => bail!("--input events with --camera rgb: the RGB camera has no events (--camera left or right)"),
+        (Some(ImageKind::Rgb), _) | (None, Camera::Rgb) => Camera::Rgb,
+        (Some(ImageKind::Events), c) => c,
+        (None, c) if model.image() == ImageKind::Rgb && c == Camera::Left => Camera::Rgb,
+        (None, c) => c,
     };
     let request = LocalizeRequest { sequence: args.sequence.clone(), name: args.name.clone(), camera, init, refine, keep_iterations_of: args.figure_frames.clone() };
     let (output, summary) = run_request(&model, &request, &source, &args.out, tracking, &device)?;

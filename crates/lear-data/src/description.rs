@@ -36,7 +36,7 @@ pub enum SequenceSplit {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SequenceEntry {
-    /// The sequence name (prepared files `<name>_left.h5`, `<name>_right.h5`).
+    /// The sequence name (prepared files `<name>_left.h5`, `<name>_right.h5`, `<name>_rgb.h5`).
     pub name: String,
     /// Its split.
     pub split: SequenceSplit,

@@ -166,7 +166,9 @@ pub fn read_cam_to_cam(path: &Path) -> Result<DsecCalib> {
         }
         Ok(q)
     };
-    let rgb_q = if c.disparity_to_depth.contains_key("cams_12") { Some(q_of("cams_12")?) } else { None };
+    // Only the RGB camera needs the frame pair's Q: a malformed one leaves it out (and
+    // `DsecFrames::open_camera(.., Camera::Rgb)` says so), as camRect1 is.
+    let rgb_q = q_of("cams_12").ok();
     Ok(DsecCalib { sensor_size: (raw.width, raw.height), event_camera, rgb_camera: camera("camRect1").ok(), q: q_of("cams_03")?, rgb_q })
 }
 
@@ -223,7 +225,7 @@ pub fn disparity_points(path: &Path, camera: &PinholeCamera, q: &[[f64; 4]; 4]) 
         return Err(bad(format!("disparity PNG is {:?}, expected 16-bit grayscale", img.color())));
     };
     if (gray.width() as usize, gray.height() as usize) != (camera.width, camera.height) {
-        return Err(bad(format!("disparity is {}×{}, camRect0 is {}×{}", gray.width(), gray.height(), camera.width, camera.height)));
+        return Err(bad(format!("disparity is {}×{}, its camera is {}×{}", gray.width(), gray.height(), camera.width, camera.height)));
     }
     let mut points = Vec::new();
     for (c, r, v) in gray.enumerate_pixels() {
@@ -312,12 +314,12 @@ impl DsecFrames {
     /// Frame `n` of the RGB camera (module docs).
     fn rgb_frame(&self, n: usize, t_us: i64) -> Result<Frame> {
         let (rgb_camera, q) = (self.calib.rgb_camera.expect("checked on open"), self.calib.rgb_q.expect("checked on open"));
-        let nearest = self.rgb.iter().min_by_key(|(t, _)| (t - t_us).unsigned_abs()).expect("checked on open");
-        if (nearest.0 - t_us).abs() > crate::frame::RGB_PAIRING_TOLERANCE_US {
+        let nearest = self.rgb.iter().min_by_key(|(t, _)| t.abs_diff(t_us)).expect("checked on open");
+        if nearest.0.abs_diff(t_us) > crate::frame::RGB_PAIRING_TOLERANCE_US.unsigned_abs() {
             return Err(DataError::Frame {
                 path: nearest.1.clone(),
                 frame: n,
-                what: format!("the nearest RGB image is {} ms from the disparity timestamp {t_us} µs", (nearest.0 - t_us).abs() / 1000),
+                what: format!("the nearest RGB image is {} ms from the disparity timestamp {t_us} µs", nearest.0.abs_diff(t_us) / 1000),
             });
         }
         let image = crate::rgb::RgbImage::read_png(&nearest.1)?;

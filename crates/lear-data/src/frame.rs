@@ -33,7 +33,7 @@ pub struct Frame {
     pub index: usize,
     /// The frame time (the window's end), µs.
     pub t_us: i64,
-    /// Pinhole intrinsics and size of the event frame (half resolution for M3ED: the file's
+    /// Pinhole intrinsics and size of the frame's image (half resolution for M3ED: the file's
     /// intrinsics / 2, 640×360).
     pub camera: PinholeCamera,
     /// The local map in the camera frame at the GT pose, metres (§7.1).
@@ -136,16 +136,23 @@ impl M3edFrames {
             .collect()
     }
 
-    /// The time (µs) and image of GT pose `n`: the raw event frame, or for [`Camera::Rgb`] the
-    /// RGB frame nearest to the pose's time (within [`RGB_PAIRING_TOLERANCE_US`], else an
-    /// error naming the frame; its statistics are zero). The part of a frame that depends only
+    /// The time (µs) and image of GT pose `n`: the raw event frame (time: the left event at
+    /// the pose, §6.2), or for [`Camera::Rgb`] the RGB frame nearest to the pose's `/ts` (within
+    /// [`RGB_PAIRING_TOLERANCE_US`], else an error naming the frame; its statistics are zero). The part of a frame that depends only
     /// on the time, so a localiser can build it ahead of the pose it is seen from.
     pub fn event_frame(&self, n: usize) -> Result<(i64, lear_events::Frame, EventFrameStats)> {
-        let t_us = self.sequence.frame_time_us(n)?;
         let Some(rgb) = &self.sequence.rgb else {
+            let t_us = self.sequence.frame_time_us(n)?;
             let (frame, stats) = event_frame(&self.sequence.events, t_us, n, &self.events)?;
             return Ok((t_us, frame, stats));
         };
+        // The RGB frame is paired with the pose's own time (`/ts`), not with the first event
+        // after it, which trails it where events are sparse (low light, a still scene).
+        let t_us = *self.sequence.poses.ts_us.get(n).ok_or_else(|| DataError::Frame {
+            path: self.sequence.files.pose_gt.clone(),
+            frame: n,
+            what: format!("only {} GT poses", self.sequence.poses.len()),
+        })?;
         let k = rgb.frame_at(t_us, RGB_PAIRING_TOLERANCE_US).ok_or_else(|| DataError::Frame {
             path: rgb.path.clone(),
             frame: n,

@@ -70,8 +70,8 @@ impl OvcRgb {
             .into_iter()
             .flatten()
             .filter(|&k| k < self.ts_us.len())
-            .min_by_key(|&k| (self.ts_us[k] - t_us).unsigned_abs())
-            .filter(|&k| (self.ts_us[k] - t_us).unsigned_abs() <= tolerance_us.unsigned_abs())
+            .min_by_key(|&k| self.ts_us[k].abs_diff(t_us))
+            .filter(|&k| self.ts_us[k].abs_diff(t_us) <= tolerance_us.unsigned_abs())
     }
 
     /// Frame `k` as RGB in [0, 1] (v / 255, as torchvision's `ToTensor`). Errors name the file

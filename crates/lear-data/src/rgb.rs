@@ -178,18 +178,21 @@ pub const INTENSITY_EDGE_LOG_STEP: f32 = 0.25;
 /// by at least [`INTENSITY_EDGE_LOG_STEP`] to the next pixel right or below, both pixels of
 /// each such pair marked. An event camera fires where the log intensity moves past its
 /// contrast threshold, i.e. on such edges under motion; the official code has no RGB edge
-/// branch, so this definition is the project's. `data` is channel-major R, G, B in [0, 1].
+/// branch, so this definition is the project's. Exact black in all three channels, the fill of
+/// the training roll (lear-reference.md §7.2 step 4), makes no edge. `data` is channel-major
+/// R, G, B in [0, 1].
 pub fn intensity_edge_mask(data: &[f32], width: usize, height: usize) -> lear_depth::Mask {
     let plane = width * height;
     let log_grey: Vec<f32> = (0..plane)
         .map(|i| (0.2989 * data[i] + 0.587 * data[plane + i] + 0.114 * data[2 * plane + i] + 1.0 / 255.0).ln())
         .collect();
+    let filled = |i: usize| data[i] == 0.0 && data[plane + i] == 0.0 && data[2 * plane + i] == 0.0;
     let mut mask = vec![false; plane];
     for row in 0..height {
         for col in 0..width {
             let i = row * width + col;
             for j in [(col + 1 < width).then_some(i + 1), (row + 1 < height).then_some(i + width)].into_iter().flatten() {
-                if (log_grey[i] - log_grey[j]).abs() >= INTENSITY_EDGE_LOG_STEP {
+                if !filled(i) && !filled(j) && (log_grey[i] - log_grey[j]).abs() >= INTENSITY_EDGE_LOG_STEP {
                     mask[i] = true;
                     mask[j] = true;
                 }
@@ -318,5 +321,10 @@ mod tests {
         assert_eq!(m.data, [false, true, true, false, true, true]);
         let flat = intensity_edge_mask(&vec![0.3; 3 * 6], 3, 2);
         assert!(flat.data.iter().all(|&e| !e));
+        // The roll's black fill beside a bright pixel is no edge; a dark grey one is.
+        let mut filled: Vec<f32> = (0..3).flat_map(|_| [0.0f32, 0.8, 0.8, 0.8, 0.8, 0.8]).collect();
+        assert!(intensity_edge_mask(&filled, 3, 2).data.iter().all(|&e| !e));
+        filled[0] = 0.01;
+        assert_eq!(intensity_edge_mask(&filled, 3, 2).data[..2], [true, true]);
     }
 }

@@ -250,7 +250,7 @@ impl Model {
         Ok(Model { net, arch: config.arch, card, weights: dir.join(MODEL_FILE) })
     }
 
-    /// Runs the network on one input ([B, 1, H, W] depth, [B, 2, H, W] events) for `iters`
+    /// Runs the network on one input ([B, 1, H, W] depth, [B, 2, H, W] events or [B, 3, H, W] RGB) for `iters`
     /// iterations; `keep_all` keeps every iteration's flow and edge map (figures).
     pub fn infer(&self, depth: Tensor<4>, event: Tensor<4>, iters: usize, keep_all: bool) -> std::result::Result<Inference, NetError> {
         match &self.net {

@@ -155,7 +155,7 @@ impl Setup {
         if size.0 % 8 != 0 || size.1 % 8 != 0 || size.0 > camera.width || size.1 > camera.height {
             return Err(LocalizeError::Argument {
                 what: format!(
-                    "network input {}×{} must be multiples of 8 that fit the {}×{} event frames of {what}",
+                    "network input {}×{} must be multiples of 8 that fit the {}×{} frames of {what}",
                     size.0, size.1, camera.width, camera.height
                 ),
             });
@@ -220,6 +220,11 @@ pub struct FrameInput<'a> {
 pub fn refine_frame(model: &Model, options: &RefineOptions, input: &FrameInput<'_>, device: &Device) -> Result<Refined> {
     if options.gt_flow || options.flow_source == FlowSource::GroundTruth {
         return Err(LocalizeError::Argument { what: "an in-memory frame has no ground truth: no GT flow or EPE".into() });
+    }
+    if input.event_frame.channels != model.image().channels() {
+        return Err(LocalizeError::Argument {
+            what: format!("the model reads {}-channel frames ({}), the given frame has {} channels", model.image().channels(), model.image().name(), input.event_frame.channels),
+        });
     }
     let setup = Setup::new(model, options, input.camera, "the given frame")?;
     let mut pose = input.init_cam_from_world;

@@ -222,6 +222,14 @@ pub fn load_initial_weights<M: FlowNet>(model: M, config: &TrainConfig, path: &P
     }
     let dir = crate::train::resolve_checkpoint(path).map_err(|e| bad(e.to_string()))?;
     let saved = read_checkpoint_config(&dir).map_err(|e| bad(e.to_string()))?;
+    if saved.image() != config.image() {
+        return Err(bad(format!(
+            "{} was trained on {} frames; this run trains on {} frames",
+            dir.display(),
+            saved.image().name(),
+            config.image().name()
+        )));
+    }
     if (network_family(saved.arch), saved.net) != (family, config.net) {
         return Err(bad(format!(
             "{} is a `{}` network of widths `{:?}`; this run trains `{}` of widths `{:?}`",

@@ -189,7 +189,8 @@ pub fn train(config: &TrainConfig, run: &RunDir, resume: bool, device: &Device, 
 /// is, where the run is, how many loader threads build it (none changes a result) and the
 /// initial weights (the checkpoint holds the weights now).
 fn resume_identity(config: &TrainConfig) -> TrainConfig {
-    TrainConfig { data: None, description: None, out: None, workers: 1, init_weights: None, max_nonfinite_steps: 0, ..config.clone() }
+    // `image` absent is the arch's image: a run resumed with it spelled out is the same run.
+    TrainConfig { data: None, description: None, out: None, workers: 1, init_weights: None, max_nonfinite_steps: 0, image: Some(config.image()), ..config.clone() }
 }
 
 fn adamw(config: &TrainConfig) -> ModuleOptimizer {
