@@ -335,7 +335,7 @@ impl DsecFrames {
             t_us,
             camera,
             points,
-            event_frame: lear_events::Frame { channels: 3, height: image.height, width: image.width, data: image.data },
+            event_frame: image.into_frame(),
             cam_from_cam0: Isometry3::identity(),
         })
     }

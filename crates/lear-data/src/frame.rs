@@ -10,10 +10,9 @@
 use lear_geom::PinholeCamera;
 use nalgebra::{Isometry3, Point3};
 
-use crate::error::Result;
+use crate::error::{DataError, Result};
 use crate::event_frame::{EventFrameOptions, EventFrameStats, event_frame};
 use crate::local_map::{BucketedMap, MapRange};
-use crate::error::DataError;
 use crate::m3ed::{Camera, M3edSequence};
 
 /// How far from a GT pose's time (µs) the RGB frame paired with it may be: half the frame
@@ -138,8 +137,9 @@ impl M3edFrames {
 
     /// The time (µs) and image of GT pose `n`: the raw event frame (time: the left event at
     /// the pose, §6.2), or for [`Camera::Rgb`] the RGB frame nearest to the pose's `/ts` (within
-    /// [`RGB_PAIRING_TOLERANCE_US`], else an error naming the frame; its statistics are zero). The part of a frame that depends only
-    /// on the time, so a localiser can build it ahead of the pose it is seen from.
+    /// [`RGB_PAIRING_TOLERANCE_US`], else an error naming the frame; its statistics are zero).
+    /// The part of a frame that depends only on the time, so a localiser can build it ahead of
+    /// the pose it is seen from.
     pub fn event_frame(&self, n: usize) -> Result<(i64, lear_events::Frame, EventFrameStats)> {
         let Some(rgb) = &self.sequence.rgb else {
             let t_us = self.sequence.frame_time_us(n)?;
@@ -160,8 +160,7 @@ impl M3edFrames {
         })?;
         let image = rgb.frame(k)?;
         let image = if self.events.half_resolution { image.half_size() } else { image };
-        let frame = lear_events::Frame { channels: 3, height: image.height, width: image.width, data: image.data };
-        Ok((t_us, frame, EventFrameStats { window_events: 0, filtered_events: 0 }))
+        Ok((t_us, image.into_frame(), EventFrameStats { window_events: 0, filtered_events: 0 }))
     }
 
     /// The GT pose of frame `n`'s camera, `Cn_T_C0` (for the right camera, its pose from the

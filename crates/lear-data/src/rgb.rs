@@ -80,8 +80,12 @@ impl RgbImage {
     /// The grey value of every pixel, torchvision's `rgb_to_grayscale` (0.2989 R + 0.587 G +
     /// 0.114 B).
     pub fn grey(&self) -> Vec<f32> {
-        let plane = self.width * self.height;
-        (0..plane).map(|i| 0.2989 * self.data[i] + 0.587 * self.data[plane + i] + 0.114 * self.data[2 * plane + i]).collect()
+        grey_planes(&self.data, self.width * self.height)
+    }
+
+    /// The image as a 3×H×W frame (a [`crate::Frame`]'s image for the RGB camera).
+    pub fn into_frame(self) -> lear_events::Frame {
+        lear_events::Frame { channels: 3, height: self.height, width: self.width, data: self.data }
     }
 
     /// The network input: `(v − mean[c]) / std[c]` per channel ([`IMAGENET_MEAN`],
@@ -89,6 +93,11 @@ impl RgbImage {
     pub fn imagenet_normalised(&self) -> Vec<f32> {
         imagenet_normalise(&self.data, self.width * self.height)
     }
+}
+
+/// [`RgbImage::grey`] of channel-major R, G, B planes of `plane` pixels each.
+fn grey_planes(data: &[f32], plane: usize) -> Vec<f32> {
+    (0..plane).map(|i| 0.2989 * data[i] + 0.587 * data[plane + i] + 0.114 * data[2 * plane + i]).collect()
 }
 
 /// [`RgbImage::imagenet_normalised`] of channel-major R, G, B planes of `plane` pixels each.
@@ -183,9 +192,7 @@ pub const INTENSITY_EDGE_LOG_STEP: f32 = 0.25;
 /// R, G, B in [0, 1].
 pub fn intensity_edge_mask(data: &[f32], width: usize, height: usize) -> lear_depth::Mask {
     let plane = width * height;
-    let log_grey: Vec<f32> = (0..plane)
-        .map(|i| (0.2989 * data[i] + 0.587 * data[plane + i] + 0.114 * data[2 * plane + i] + 1.0 / 255.0).ln())
-        .collect();
+    let log_grey: Vec<f32> = grey_planes(data, plane).into_iter().map(|g| (g + 1.0 / 255.0).ln()).collect();
     let filled = |i: usize| data[i] == 0.0 && data[plane + i] == 0.0 && data[2 * plane + i] == 0.0;
     let mut mask = vec![false; plane];
     for row in 0..height {

@@ -62,6 +62,14 @@ impl ImageKind {
         }
     }
 
+    /// What one image is called in messages: `event frame` or `RGB frame`.
+    pub fn frame_name(self) -> &'static str {
+        match self {
+            ImageKind::Events => "event frame",
+            ImageKind::Rgb => "RGB frame",
+        }
+    }
+
     /// Channels of the image: 2 or 3.
     pub fn channels(self) -> usize {
         match self {
@@ -158,13 +166,14 @@ pub fn build_sample(frame: &Frame, perturbation: &Perturbation, crop: CropWindow
     let ev = &frame.event_frame;
     let channels = opts.image.channels();
     if ev.channels != channels || ev.width != camera.width || ev.height != camera.height {
-        let what = match opts.image {
-            ImageKind::Events => "event frame",
-            ImageKind::Rgb => "RGB frame",
-        };
         return Err(bad(format!(
-            "{what} is {}×{}×{}, the camera expects {channels}×{}×{}",
-            ev.channels, ev.height, ev.width, camera.height, camera.width
+            "{} is {}×{}×{}, the camera expects {channels}×{}×{}",
+            opts.image.frame_name(),
+            ev.channels,
+            ev.height,
+            ev.width,
+            camera.height,
+            camera.width
         )));
     }
     if !(opts.max_depth_m.is_finite() && opts.max_depth_m > 0.0) {

@@ -166,15 +166,11 @@ impl Model {
     /// The frames the network reads: event frames, or RGB frames (a model trained with
     /// `image = "rgb"`, I2D-Loc among them), as its weights' configuration records.
     pub fn image(&self) -> ImageKind {
-        let input = match &self.net {
+        lear_train::model::image_kind(match &self.net {
             Net::Evloc(m) => m.config.image_input,
             Net::Lear(m) => m.config.net.image_input,
             Net::DirectMask(m) => m.config.image_input,
-        };
-        match input {
-            ImageInput::Events => ImageKind::Events,
-            ImageInput::Rgb => ImageKind::Rgb,
-        }
+        })
     }
 
     /// How the samples of this model are built: the card's settings for its image.
@@ -250,8 +246,9 @@ impl Model {
         Ok(Model { net, arch: config.arch, card, weights: dir.join(MODEL_FILE) })
     }
 
-    /// Runs the network on one input ([B, 1, H, W] depth, [B, 2, H, W] events or [B, 3, H, W] RGB) for `iters`
-    /// iterations; `keep_all` keeps every iteration's flow and edge map (figures).
+    /// Runs the network on one input ([B, 1, H, W] depth, [B, 2, H, W] events or [B, 3, H, W]
+    /// RGB) for `iters` iterations; `keep_all` keeps every iteration's flow and edge map
+    /// (figures).
     pub fn infer(&self, depth: Tensor<4>, event: Tensor<4>, iters: usize, keep_all: bool) -> std::result::Result<Inference, NetError> {
         match &self.net {
             Net::Evloc(m) => m.infer(depth, event, iters, keep_all),

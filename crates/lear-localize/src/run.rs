@@ -144,14 +144,13 @@ pub fn open_sequence(request: &LocalizeRequest, model: &Model) -> Result<M3edFra
     };
     let image = request.camera.image_kind();
     if image != model.image() {
-        let frames = |image| if image == lear_data::ImageKind::Rgb { "RGB frames" } else { "event frames" };
         return Err(LocalizeError::Invalid {
             path: model.weights.clone(),
             what: format!(
-                "the model reads {}, the job was given the {} camera's {} (`--input {}`)",
-                frames(model.image()),
+                "the model reads {}s, the job was given the {} camera's {}s (`--input {}`)",
+                model.image().frame_name(),
                 request.camera.name(),
-                frames(image),
+                image.frame_name(),
                 model.image().name()
             ),
         });

@@ -59,6 +59,14 @@ pub fn image_input(image: ImageKind) -> ImageInput {
     }
 }
 
+/// The frames a network of input `input` reads ([`image_input`]'s inverse).
+pub fn image_kind(input: ImageInput) -> ImageKind {
+    match input {
+        ImageInput::Events => ImageKind::Events,
+        ImageInput::Rgb => ImageKind::Rgb,
+    }
+}
+
 /// Waits until `t` is computed (a device may run asynchronously) by reading one number of it.
 fn sync(t: &Tensor<4>) {
     let _ = t.clone().sum().into_scalar::<f32>();
