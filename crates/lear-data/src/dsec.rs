@@ -175,14 +175,27 @@ pub fn read_cam_to_cam(path: &Path) -> Result<DsecCalib> {
 /// Reads a timestamp file: one integer (µs) per line; a first line starting with `#` is a header.
 pub fn read_timestamps(path: &Path) -> Result<Vec<i64>> {
     let text = std::fs::read_to_string(path).map_err(io_err("read", path))?;
-    text.lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'))
-        .map(|(k, l)| {
-            let first = l.split(',').next().unwrap_or("").trim();
-            first.parse().map_err(|_| DataError::Invalid { path: path.to_path_buf(), what: format!("line {}: {first:?} is not a µs timestamp", k + 1) })
-        })
-        .collect()
+    let mut out: Vec<i64> = Vec::new();
+    for (k, l) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#')) {
+        let first = l.split(',').next().unwrap_or("").trim();
+        let t: i64 = first.parse().map_err(|_| DataError::Invalid { path: path.to_path_buf(), what: format!("line {}: {first:?} is not a µs timestamp", k + 1) })?;
+        // Frames are paired by time (a binary search), which needs the order DSEC writes.
+        if let Some(&prev) = out.last().filter(|&&prev| t <= prev) {
+            return Err(DataError::Invalid { path: path.to_path_buf(), what: format!("line {}: {t} µs does not follow {prev} µs (timestamps must ascend)", k + 1) });
+        }
+        out.push(t);
+    }
+    Ok(out)
+}
+
+/// The entry of `by_time` (ascending times) nearest to `t_us`; the earlier one on a tie.
+fn nearest_in_time<T>(by_time: &[(i64, T)], t_us: i64) -> Option<&(i64, T)> {
+    let after = by_time.partition_point(|(t, _)| *t < t_us);
+    let before = after.checked_sub(1).map(|k| &by_time[k]);
+    match (before, by_time.get(after)) {
+        (Some(b), Some(a)) => Some(if a.0.abs_diff(t_us) < b.0.abs_diff(t_us) { a } else { b }),
+        (b, a) => b.or(a),
+    }
 }
 
 /// The raw-to-rectified pixel map of `rectify_map.h5`.
@@ -314,7 +327,7 @@ impl DsecFrames {
     /// Frame `n` of the RGB camera (module docs).
     fn rgb_frame(&self, n: usize, t_us: i64) -> Result<Frame> {
         let (rgb_camera, q) = (self.calib.rgb_camera.expect("checked on open"), self.calib.rgb_q.expect("checked on open"));
-        let nearest = self.rgb.iter().min_by_key(|(t, _)| t.abs_diff(t_us)).expect("checked on open");
+        let nearest = nearest_in_time(&self.rgb, t_us).expect("checked on open");
         if nearest.0.abs_diff(t_us) > crate::frame::RGB_PAIRING_TOLERANCE_US.unsigned_abs() {
             return Err(DataError::Frame {
                 path: nearest.1.clone(),
@@ -405,5 +418,31 @@ impl FrameSource for DsecFrames {
             cam_from_cam0: Isometry3::identity(),
         };
         Ok((frame, stats))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nearest_in_time_matches_a_linear_scan() {
+        let by_time: Vec<(i64, usize)> = [10, 20, 35, 50, 51, 90].iter().enumerate().map(|(k, &t)| (t, k)).collect();
+        for t in -5..100 {
+            let linear = by_time.iter().min_by_key(|(s, _)| s.abs_diff(t)).unwrap();
+            assert_eq!(nearest_in_time(&by_time, t), Some(linear), "t = {t}");
+        }
+        assert_eq!(nearest_in_time::<usize>(&[], 3), None);
+    }
+
+    #[test]
+    fn timestamps_that_do_not_ascend_are_refused_naming_the_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("timestamps.txt");
+        std::fs::write(&path, "# t\n100\n200\n200\n").unwrap();
+        let e = read_timestamps(&path).unwrap_err().to_string();
+        assert!(e.contains("timestamps.txt") && e.contains("line 4") && e.contains("ascend"), "{e}");
+        std::fs::write(&path, "100\n200, 1\n300\n").unwrap();
+        assert_eq!(read_timestamps(&path).unwrap(), vec![100, 200, 300]);
     }
 }
