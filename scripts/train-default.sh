@@ -13,6 +13,13 @@
 # STEPS=N stops each stage's sitting at step N. A run folder made by an earlier recipe is refused
 # on resume ("trained with another configuration"): move it aside.
 #
+# Training outlives the machine through the repository: the `save` stage copies each run's state
+# into CARRY (models/in-training, committed) — the logs, the best weights and, for a run that
+# has not finished, its latest checkpoint with the optimiser state — and every invocation first
+# copies a carried run that RUNS lacks back into RUNS, so that on a new machine
+# `scripts/train-default.sh data lear` regenerates the (deterministic) data and the training
+# resumes where the last `save` left it.
+#
 # The RGB peer's three-way comparison (docs/rgb.md) adds three stages, not run by default:
 # `rgb-data` simulates the same sequences again with a 10 Hz standard camera (the events and
 # maps are those of the first simulation: the camera's frames are rendered after the event
@@ -21,8 +28,9 @@
 # and LEAR on the day and the low-light test sequences.
 #
 # Usage: scripts/train-default.sh [stage ...]      stages: data lear evloc eval export (default: all),
-#                                                  rgb-data i2dloc compare
+#                                                  rgb-data i2dloc compare, save
 #   RUNS=DIR          where everything is written [default: $HOME/lear-default-runs]
+#   CARRY=DIR         the carried training state [default: models/in-training]
 #   LEAR=BIN          the lear binary [default: target/release/lear]
 #   BACKEND=flex|tch  the training backend (tch: a `scripts/build-tch.sh build --release` binary)
 #   STEPS=N           stop this invocation at step N (the schedule stays that of the config)
@@ -37,10 +45,23 @@ configs=configs/default-model
 stages=("$@")
 [ ${#stages[@]} -gt 0 ] || stages=(data lear evloc eval export)
 has() { local s; for s in "${stages[@]}"; do [ "$s" = "$1" ] && return 0; done; return 1; }
+carry="${CARRY:-models/in-training}"
+runs_trained="lear-warmup lear evloc-warmup evloc i2dloc-warmup i2dloc"
+
+# A carried run that RUNS lacks is put back, whole or not at all (copied beside, then renamed).
+for name in $runs_trained; do
+    if [ -d "$carry/$name" ] && [ ! -e "$runs/$name" ]; then
+        mkdir -p "$runs"
+        rm -rf "$runs/$name.restoring"
+        cp -r "$carry/$name" "$runs/$name.restoring"
+        mv "$runs/$name.restoring" "$runs/$name"
+        echo "restored $runs/$name from $carry/$name"
+    fi
+done
 
 # Training seeds (< 900) and held-out seeds (901+; forest is never trained on). Each 8 s at
 # 640×360: about 77 GT poses.
-train_sequences="indoor:1 indoor:2 indoor:3 indoor:4 indoor:5 indoor:6 indoor:7 indoor:8 corridor:1 corridor:2 corridor:3 corridor:4"
+train_sequences="indoor:1 indoor:2 indoor:3 indoor:4 indoor:5 indoor:6 indoor:7 indoor:8 indoor:9 indoor:10 indoor:11 indoor:12 corridor:1 corridor:2 corridor:3 corridor:4 corridor:5 corridor:6 corridor:7 corridor:8"
 test_sequences="indoor:901 indoor:902 corridor:901 forest:901"
 
 if has data; then
@@ -102,7 +123,8 @@ fi
 
 for arch in lear evloc i2dloc; do
     if has "$arch"; then
-        train "$arch-warmup"
+        # A finished stage is not resumed: a carried one has no optimiser state.
+        finished "$arch-warmup" || train "$arch-warmup"
         # Stage 2 starts from the finished warm-up only (a resumed stage 2 reads its checkpoint).
         if finished "$arch-warmup"; then
             train "$arch" --init-weights "$runs/$arch-warmup"
@@ -130,6 +152,31 @@ if has compare; then
         "$lear" eval --checkpoint "$runs/$arch" --split test --init-poses "$init" --backend "$backend" --out "$runs/compare/$arch-day"
         "$lear" eval --checkpoint "$runs/$arch" --data "$runs/prepared-night" --description "$configs/dataset-test.toml" \
             --split test --init-poses "$init" --backend "$backend" --out "$runs/compare/$arch-night"
+    done
+fi
+
+if has save; then
+    # Per run: config, logs, best/ without its optimiser state, and the latest checkpoint (with
+    # the optimiser state only while the run is unfinished). Git stores an unchanged file once.
+    for name in $runs_trained; do
+        src="$runs/$name"
+        [ -f "$src/config.toml" ] || continue
+        latest=$(ls -d "$src"/checkpoints/step-* 2>/dev/null | grep -v '\.tmp$\|\.old$' | sort | tail -1 || true)
+        [ -n "$latest" ] || continue
+        tmp="$carry/$name.saving"
+        rm -rf "$tmp"
+        mkdir -p "$tmp/checkpoints"
+        cp "$src/config.toml" "$tmp/"
+        for f in metrics.csv val.csv; do [ -f "$src/$f" ] && cp "$src/$f" "$tmp/"; done
+        if [ -d "$src/best" ]; then
+            mkdir -p "$tmp/best"
+            cp "$src/best/model.bpk" "$src/best/state.toml" "$src/best/config.toml" "$tmp/best/"
+        fi
+        cp -r "$latest" "$tmp/checkpoints/"
+        if finished "$name"; then rm -f "$tmp/checkpoints/$(basename "$latest")/optim.bpk"; fi
+        rm -rf "$carry/$name"
+        mv "$tmp" "$carry/$name"
+        echo "saved $name ($(basename "$latest"), $(du -sh "$carry/$name" | cut -f1)) to $carry/$name"
     done
 fi
 
