@@ -111,8 +111,13 @@ pub fn run(cmd: DatasetCommand) -> anyhow::Result<()> {
         let events: Vec<u64> = seq.events.iter().map(|e| e.1).collect();
         let mean = |v: &[u64]| if v.is_empty() { 0.0 } else { v.iter().sum::<u64>() as f64 / v.len() as f64 };
         let c = seq.camera;
+        // An RGB sequence has no event window: its images are the camera's frames.
+        let image = match seq.meta.camera.image_kind() {
+            ImageKind::Events => format!("filtered events per frame {:.0} (window {} µs)", mean(&events), seq.meta.window_us),
+            ImageKind::Rgb => "RGB frames".to_string(),
+        };
         println!(
-            "  {} ({}): {} frames of {} GT poses, {}×{} px, fx {:.1} fy {:.1} cx {:.1} cy {:.1}; points per frame {pmin}–{pmax}; filtered events per frame {:.0} (window {} µs); {} skipped",
+            "  {} ({}): {} frames of {} GT poses, {}×{} px, fx {:.1} fy {:.1} cx {:.1} cy {:.1}; points per frame {pmin}–{pmax}; {image}; {} skipped",
             seq.meta.sequence,
             seq.meta.camera.name(),
             seq.len(),
@@ -123,8 +128,6 @@ pub fn run(cmd: DatasetCommand) -> anyhow::Result<()> {
             c.fy,
             c.cx,
             c.cy,
-            mean(&events),
-            seq.meta.window_us,
             seq.skipped.len()
         );
     }
@@ -228,13 +231,18 @@ pub struct BenchLoaderArgs {
     /// Crop width and height, px (M3ED: 512x288).
     #[arg(long, default_value = "512x288")]
     crop: String,
+    /// The network's image: `events` (the event camera's prepared frames) or `rgb` (the RGB
+    /// camera's, colour-jittered as in training).
+    #[arg(long, default_value = "events")]
+    image: ImageKind,
 }
 
 /// Runs `lear bench loader`: the time to build training batches (read, augment, perturb, GT
-/// flow, GT edges, crop) with the given number of loader threads.
+/// flow, GT edges, crop; RGB frames also colour-jittered) with the given number of loader
+/// threads.
 pub fn run_bench_loader(a: BenchLoaderArgs) -> anyhow::Result<()> {
     let (w, h) = parse_size(&a.crop, "--crop")?;
-    let dataset = open(&a.dataset, a.description.as_deref(), SequenceSplit::Train, ImageKind::Events)?;
+    let dataset = open(&a.dataset, a.description.as_deref(), SequenceSplit::Train, a.image)?;
     let frames = dataset.frames(Split::Train);
     if frames.is_empty() {
         bail!("{}: no training frames", a.dataset.display());
@@ -246,7 +254,7 @@ pub fn run_bench_loader(a: BenchLoaderArgs) -> anyhow::Result<()> {
         epoch: 0,
         workers: a.workers,
         prefetch: 2,
-        sample: SampleOptions { crop_width: w, crop_height: h, ..SampleOptions::default() },
+        sample: SampleOptions { crop_width: w, crop_height: h, image: a.image, ..SampleOptions::default() },
         targets: Targets::Training,
         draw: Draw::Train { perturbation: PerturbationRange::default(), ramp: None, augment: Default::default() },
     };
@@ -263,11 +271,12 @@ pub fn run_bench_loader(a: BenchLoaderArgs) -> anyhow::Result<()> {
     let mut sorted = times.clone();
     sorted.sort_by(f64::total_cmp);
     println!(
-        "loader: {} batches of {} ({}×{} crops) with {} thread(s) in {:.2} s: {:.1} ms per batch (median gap {:.1} ms, first {:.1} ms)",
+        "loader: {} batches of {} ({}×{} {} crops) with {} thread(s) in {:.2} s: {:.1} ms per batch (median gap {:.1} ms, first {:.1} ms)",
         times.len(),
         a.batch,
         w,
         h,
+        a.image.name(),
         a.workers,
         total,
         total * 1e3 / times.len() as f64,

@@ -68,3 +68,25 @@ fn prepare_survives_kill_and_feeds_info_and_init_poses() {
     let (ok, _, err) = lear(&["prepare", "m3ed", "nowhere", "--out", "x"], d);
     assert!(!ok && err.contains("nowhere"), "{err}");
 }
+
+#[test]
+fn rgb_sequences_are_described_and_benchmarked_as_rgb() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let sim = ["simulate", "--preset", "indoor", "--seed", "3", "--seconds", "1.6", "--width", "192", "--height", "144", "--standard-camera-hz", "10", "--out", "src/sim_indoor_3"];
+    let (ok, _, err) = lear(&sim, d);
+    assert!(ok, "{err}");
+    let (ok, _, err) = lear(&["prepare", "m3ed", "src", "--camera", "rgb", "--out", "prep", "--threads", "1"], d);
+    assert!(ok, "{err}");
+    let (ok, out, err) = lear(&["dataset", "info", "prep", "--image", "rgb", "--crop", "64x48", "--preview", "preview.png"], d);
+    assert!(ok, "{err}");
+    let line = out.lines().find(|l| l.contains("sim_indoor_3 (rgb)")).unwrap_or_else(|| panic!("{out}"));
+    // An RGB file has no event window to report.
+    assert!(line.contains("RGB frames") && !line.contains("window"), "{line}");
+    let (ok, out, err) = lear(&["bench", "loader", "prep", "--image", "rgb", "--crop", "64x48", "--batch", "1", "--batches", "2"], d);
+    assert!(ok, "{err}");
+    assert!(out.contains("2 batches of 1 (64×48 rgb crops)"), "{out}");
+    // The event camera's files are not there: asking for them names the folder.
+    let (ok, _, err) = lear(&["bench", "loader", "prep", "--crop", "64x48", "--batch", "1", "--batches", "1"], d);
+    assert!(!ok && err.contains("prep"), "{err}");
+}
