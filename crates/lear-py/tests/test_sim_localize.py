@@ -135,3 +135,38 @@ def test_localizer_reports_failures(localizer):
         localizer.refine(events, empty, camera, np.diag([1.0, 1.0, 2.0, 1.0]), size=SIZE)
     with pytest.raises(lear.LearError, match="multiples of 8"):
         localizer.refine(events, empty, camera, np.eye(4), size=(120, 128))
+
+
+@pytest.fixture(scope="session")
+def rgb_model(tmp_path_factory, lear_bin):
+    """A sequence with a standard camera and a one-step I2D-Loc model exported from it (the
+    commands, not a model that localises)."""
+    root = tmp_path_factory.mktemp("rgb")
+    seq = root / "raw" / "sim_indoor_3"
+    lear.simulate(seq, preset="indoor", seconds=1.6, width=192, height=144, seed=3, standard_camera_hz=10)
+    run([lear_bin, "prepare", "m3ed", root / "raw", "--camera", "rgb", "--out", root / "prep", "--threads", 1])
+    run([lear_bin, "train", "--arch", "i2dloc", "--net", "tiny", "--data", root / "prep", "--size", "64x48", "--steps", 1, "--out", root / "run"])
+    run([lear_bin, "export", "--checkpoint", root / "run", "--out", root / "model"])
+    return seq, root / "model"
+
+
+def test_localize_on_the_rgb_camera_equals_the_lear_binary(rgb_model, tmp_path, lear_bin):
+    seq, model = rgb_model
+    init = (3, 0.05, -0.02, 0.01, 0.01, 0.0, -0.01)
+    # The model's input is the default camera; naming it changes nothing.
+    a = lear.localize(seq, tmp_path / "default", model=str(model), init_pose=init, iters=2)
+    b = lear.localize(seq, tmp_path / "named", model=str(model), camera="rgb", init_pose=init, iters=2)
+    assert a["frames"] == b["frames"] == 1 and a["arch"] == "i2dloc"
+    assert (tmp_path / "default" / "refined.tum").read_text() == (tmp_path / "named" / "refined.tum").read_text()
+    cli = tmp_path / "cli"
+    run([lear_bin, "localize", "--model", model, "--sequence", seq, "--init-pose", ",".join(map(str, init)), "--iters", 2, "--out", cli])
+    assert (tmp_path / "default" / "refined.tum").read_text() == (cli / "refined.tum").read_text()
+
+
+def test_localize_refuses_a_camera_the_model_does_not_read(rgb_model, sequence, tmp_path):
+    seq, model = rgb_model
+    with pytest.raises(lear.LearError, match="model.bpk|model.toml"):
+        lear.localize(seq, tmp_path / "left", model=str(model), camera="left", init_pose=(3, 0, 0, 0, 0, 0, 0), iters=2)
+    events_seq, _ = sequence
+    with pytest.raises(lear.LearError, match="model.bpk|model.toml"):
+        lear.localize(events_seq, tmp_path / "rgb", camera="rgb", init_pose=(2, 0, 0, 0, 0, 0, 0), size=SIZE, iters=2)
