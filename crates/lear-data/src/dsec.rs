@@ -172,7 +172,8 @@ pub fn read_cam_to_cam(path: &Path) -> Result<DsecCalib> {
     Ok(DsecCalib { sensor_size: (raw.width, raw.height), event_camera, rgb_camera: camera("camRect1").ok(), q: q_of("cams_03")?, rgb_q })
 }
 
-/// Reads a timestamp file: one integer (µs) per line; a first line starting with `#` is a header.
+/// Reads a timestamp file: one integer (µs) per line, strictly ascending (an error names the
+/// line that is not); a first line starting with `#` is a header.
 pub fn read_timestamps(path: &Path) -> Result<Vec<i64>> {
     let text = std::fs::read_to_string(path).map_err(io_err("read", path))?;
     let mut out: Vec<i64> = Vec::new();
@@ -186,16 +187,6 @@ pub fn read_timestamps(path: &Path) -> Result<Vec<i64>> {
         out.push(t);
     }
     Ok(out)
-}
-
-/// The entry of `by_time` (ascending times) nearest to `t_us`; the earlier one on a tie.
-fn nearest_in_time<T>(by_time: &[(i64, T)], t_us: i64) -> Option<&(i64, T)> {
-    let after = by_time.partition_point(|(t, _)| *t < t_us);
-    let before = after.checked_sub(1).map(|k| &by_time[k]);
-    match (before, by_time.get(after)) {
-        (Some(b), Some(a)) => Some(if a.0.abs_diff(t_us) < b.0.abs_diff(t_us) { a } else { b }),
-        (b, a) => b.or(a),
-    }
 }
 
 /// The raw-to-rectified pixel map of `rectify_map.h5`.
@@ -327,7 +318,7 @@ impl DsecFrames {
     /// Frame `n` of the RGB camera (module docs).
     fn rgb_frame(&self, n: usize, t_us: i64) -> Result<Frame> {
         let (rgb_camera, q) = (self.calib.rgb_camera.expect("checked on open"), self.calib.rgb_q.expect("checked on open"));
-        let nearest = nearest_in_time(&self.rgb, t_us).expect("checked on open");
+        let nearest = &self.rgb[crate::frame::nearest_in_time(&self.rgb, |(t, _)| *t, t_us).expect("checked on open")];
         if nearest.0.abs_diff(t_us) > crate::frame::RGB_PAIRING_TOLERANCE_US.unsigned_abs() {
             return Err(DataError::Frame {
                 path: nearest.1.clone(),
@@ -424,16 +415,6 @@ impl FrameSource for DsecFrames {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn nearest_in_time_matches_a_linear_scan() {
-        let by_time: Vec<(i64, usize)> = [10, 20, 35, 50, 51, 90].iter().enumerate().map(|(k, &t)| (t, k)).collect();
-        for t in -5..100 {
-            let linear = by_time.iter().min_by_key(|(s, _)| s.abs_diff(t)).unwrap();
-            assert_eq!(nearest_in_time(&by_time, t), Some(linear), "t = {t}");
-        }
-        assert_eq!(nearest_in_time::<usize>(&[], 3), None);
-    }
 
     #[test]
     fn timestamps_that_do_not_ascend_are_refused_naming_the_line() {

@@ -21,6 +21,13 @@ use crate::m3ed::{Camera, M3edSequence};
 /// standard camera at 10 or 20 Hz puts a frame exactly on every pose.
 pub const RGB_PAIRING_TOLERANCE_US: i64 = 20_000;
 
+/// The index of the item of `items` (ascending in `time`, µs) nearest to `t_us`; the earlier one
+/// on a tie; `None` when there is none. How an RGB frame is paired with a pose's time.
+pub(crate) fn nearest_in_time<T>(items: &[T], time: impl Fn(&T) -> i64, t_us: i64) -> Option<usize> {
+    let after = items.partition_point(|item| time(item) < t_us);
+    [after.checked_sub(1), Some(after).filter(|&k| k < items.len())].into_iter().flatten().min_by_key(|&k| time(&items[k]).abs_diff(t_us))
+}
+
 /// One GT pose of a sequence, ready to be turned into samples.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Frame {
@@ -225,5 +232,20 @@ impl FrameSource for M3edFrames {
     fn frame(&self, n: usize) -> Result<(Frame, EventFrameStats)> {
         let (t_us, event_frame, stats) = self.event_frame(n)?;
         Ok((self.assemble(n, t_us, event_frame, self.local_map(n)), stats))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nearest_in_time_matches_a_linear_scan() {
+        let by_time: Vec<(i64, usize)> = [10, 20, 35, 50, 51, 90].iter().enumerate().map(|(k, &t)| (t, k)).collect();
+        for t in -5..100 {
+            let linear = (0..by_time.len()).min_by_key(|&k| by_time[k].0.abs_diff(t));
+            assert_eq!(nearest_in_time(&by_time, |(s, _)| *s, t), linear, "t = {t}");
+        }
+        assert_eq!(nearest_in_time(&[] as &[i64], |&s| s, 3), None);
     }
 }

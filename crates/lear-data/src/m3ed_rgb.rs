@@ -65,13 +65,7 @@ impl OvcRgb {
 
     /// The frame nearest to `t_us` if it is within `tolerance_us` of it.
     pub fn frame_at(&self, t_us: i64, tolerance_us: i64) -> Option<usize> {
-        let after = self.ts_us.partition_point(|&t| t < t_us);
-        [after.checked_sub(1), Some(after)]
-            .into_iter()
-            .flatten()
-            .filter(|&k| k < self.ts_us.len())
-            .min_by_key(|&k| self.ts_us[k].abs_diff(t_us))
-            .filter(|&k| self.ts_us[k].abs_diff(t_us) <= tolerance_us.unsigned_abs())
+        crate::frame::nearest_in_time(&self.ts_us, |&t| t, t_us).filter(|&k| self.ts_us[k].abs_diff(t_us) <= tolerance_us.unsigned_abs())
     }
 
     /// Frame `k` as RGB in [0, 1] (v / 255, as torchvision's `ToTensor`). Errors name the file

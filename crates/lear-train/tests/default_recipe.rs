@@ -9,13 +9,17 @@ use std::path::{Path, PathBuf};
 use lear_data::{DatasetDescription, SequenceSplit};
 use lear_train::TrainConfig;
 
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
 fn configs() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/default-model")
+    repo().join("configs/default-model")
 }
 
 /// The `preset:seed` list assigned to `var` in scripts/train-default.sh, as sequence names.
 fn script_sequences(var: &str) -> BTreeSet<String> {
-    let script = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scripts/train-default.sh")).unwrap();
+    let script = std::fs::read_to_string(repo().join("scripts/train-default.sh")).unwrap();
     let line = script.lines().find(|l| l.starts_with(&format!("{var}=\""))).unwrap_or_else(|| panic!("no {var}= in the script"));
     let list = line.split('"').nth(1).unwrap();
     list.split_whitespace()
