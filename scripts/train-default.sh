@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# Reproduces the shipped default model (models/default) and its evaluation (docs/localize.md):
-# simulates the training and held-out sequences, prepares them, trains LEAR (and, with
-# `evloc`, EVLoc at the same budget), evaluates on the held-out test split and exports the
-# best LEAR checkpoint as a model folder.
+# The default model's recipe (docs/localize.md): simulates the training and held-out sequences,
+# prepares them, trains LEAR and EVLoc at the same budget, evaluates LEAR on the held-out test
+# split and exports its best checkpoint as a model folder (EXPORT). The shipped models/default
+# was made by this script as it was at commit 53ea94f (12 sequences, 4000 steps in stage 2);
+# it is replaced (EXPORT=models/default) only by a model that beats it on the test split.
 #
 # Every stage is resumable: sequences and prepared frames already written are kept, and
 # training continues from its latest checkpoint (`lear train --resume`), so a killed run is
@@ -36,6 +37,7 @@
 #   STEPS=N           stop this invocation at step N (the schedule stays that of the config)
 #   SIM_JOBS=N        simulations run at once [default: 1]
 #   WORKERS=N         loader threads of training [default: the config's]
+#   EXPORT=DIR        where `export` writes the model folder [default: RUNS/model]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 runs="${RUNS:-$HOME/lear-default-runs}"
@@ -60,7 +62,7 @@ for name in $runs_trained; do
 done
 
 # Training seeds (< 900) and held-out seeds (901+; forest is never trained on). Each 8 s at
-# 640×360: about 77 GT poses.
+# 640×360: about 80 GT poses.
 train_sequences="indoor:1 indoor:2 indoor:3 indoor:4 indoor:5 indoor:6 indoor:7 indoor:8 indoor:9 indoor:10 indoor:11 indoor:12 corridor:1 corridor:2 corridor:3 corridor:4 corridor:5 corridor:6 corridor:7 corridor:8"
 test_sequences="indoor:901 indoor:902 corridor:901 forest:901"
 
@@ -181,6 +183,6 @@ if has save; then
 fi
 
 if has export; then
-    "$lear" export --checkpoint "$runs/lear" --out models/default \
+    "$lear" export --checkpoint "$runs/lear" --out "${EXPORT:-$runs/model}" \
         --trained-on "scripts/train-default.sh: $configs/lear-warmup.toml, then $configs/lear.toml from its best weights, on $configs/dataset.toml (simulated, 640x360)"
 fi
