@@ -13,10 +13,13 @@ use crate::rgb::ColorJitter;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum MirrorCx {
-    /// `cx ← W − 1 − cx`: pixel column c maps to W − 1 − c, consistent with the integer-pixel
-    /// back-projection of the GT (the default).
+    /// `cx ← W − 1 − cx`: pixel column c maps to W − 1 − c, exact for intrinsics whose pixel
+    /// centres lie on integer coordinates (the calibration convention of M3ED, DSEC and
+    /// `lear simulate`): a point the camera sees in column round(u) is seen in the flipped
+    /// image's column W − 1 − round(u) after the mirror (the default).
     WidthMinusOne,
-    /// `cx ← W − cx`, the official loader (off by one pixel against its own flipped image).
+    /// `cx ← W − cx`, the official loader: after the mirror every point lands one column right
+    /// of its flipped image pixel.
     Official,
 }
 
@@ -147,6 +150,24 @@ mod tests {
         assert_eq!(m.event_frame.at(0, 0, 3), 0.0);
         let o = augment(&f, &Augmentation { mirror: true, roll_deg: 0.0 }, MirrorCx::Official);
         assert!((o.camera.cx - (8.0 - 3.0)).abs() < 1e-12);
+    }
+
+    /// The camera sees a point in column round(u) (pixel centres on integers); after the mirror
+    /// it must be seen in the flipped column W − 1 − round(u), whatever u's fraction.
+    #[test]
+    fn mirrored_points_stay_in_their_flipped_columns() {
+        let base = frame();
+        for k in 0..40 {
+            let mut f = base.clone();
+            let u = 0.6 + 0.17 * k as f64;
+            f.points[0] = Point3::new(((u - f.camera.cx) * 4.0 / f.camera.fx) as f32, 0.5, 4.0);
+            let seen = |fr: &Frame| (fr.camera.fx * fr.points[0].x as f64 / fr.points[0].z as f64 + fr.camera.cx).round();
+            let flipped = f.camera.width as f64 - 1.0 - seen(&f);
+            let exact = augment(&f, &Augmentation { mirror: true, roll_deg: 0.0 }, MirrorCx::WidthMinusOne);
+            assert_eq!(seen(&exact), flipped, "u = {u}");
+            let official = augment(&f, &Augmentation { mirror: true, roll_deg: 0.0 }, MirrorCx::Official);
+            assert_eq!(seen(&official), flipped + 1.0, "u = {u}");
+        }
     }
 
     #[test]

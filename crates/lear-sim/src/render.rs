@@ -1,7 +1,11 @@
 //! Ray-cast rendering of intensity and depth (data-formats.md §5.4).
 //!
-//! One ray per pixel centre (u + 0.5, v + 0.5), so a rendered point projects back into its own
-//! pixel under the truncation rule of lear-reference.md §0. Textures are box-filtered over the
+//! One ray per pixel centre, pixel (col, row) centred on the continuous position (col, row): the
+//! convention of calibrated cameras (OpenCV, Kalibr), in which M3ED's intrinsics are given, so
+//! that a simulated sequence's intrinsics mean what a recorded one's do. A point the official
+//! code projects is then stored at ⌊u⌋ (lear-reference.md §0) while the camera sees it at
+//! round(u), as on M3ED; and the official mirror's exact principal point is W − 1 − cx
+//! (lear-reference §11.2 item 6), as the augmentation's default assumes. Textures are box-filtered over the
 //! pixel's footprint, and pixels whose neighbourhood contains another face (silhouettes, box
 //! edges) are re-rendered with N×N rays, so moving edges change intensity smoothly and the event
 //! simulator sees no aliasing. Work is split into rows with rayon; each 16×16 tile casts only
@@ -64,7 +68,7 @@ impl Renderer {
         let mut rays_cam = Vec::with_capacity(w * h);
         for row in 0..h {
             for col in 0..w {
-                rays_cam.push(ray_through(camera, col as f64 + 0.5, row as f64 + 0.5));
+                rays_cam.push(ray_through(camera, col as f64, row as f64));
             }
         }
         Renderer { camera: *camera, options, rays_cam }
@@ -126,8 +130,9 @@ impl Renderer {
                     let mut sum = 0.0;
                     for i in 0..n {
                         for j in 0..n {
-                            let u = col as f64 + (j as f64 + 0.5) / n as f64;
-                            let v = row as f64 + (i as f64 + 0.5) / n as f64;
+                            // The footprint [col − ½, col + ½) × [row − ½, row + ½).
+                            let u = col as f64 - 0.5 + (j as f64 + 0.5) / n as f64;
+                            let v = row as f64 - 0.5 + (i as f64 + 0.5) / n as f64;
                             let d_cam = ray_through(cam, u, v);
                             let d = rotation * d_cam;
                             sum += match world.cast_sorted(ids, &origin, &d, NEAR_M) {
@@ -263,7 +268,7 @@ mod tests {
         let mut worst: f64 = 0.0;
         for row in 0..120 {
             for col in 0..160 {
-                let d_cam = cam.backproject_continuous(col as f64 + 0.5, row as f64 + 0.5, 1.0).coords.normalize();
+                let d_cam = cam.backproject_continuous(col as f64, row as f64, 1.0).coords.normalize();
                 let d_world = world_from_cam.rotation * d_cam;
                 let s = (d - n.dot(&o)) / n.dot(&d_world);
                 let z = s * d_cam.z;
@@ -286,15 +291,16 @@ mod tests {
             rotation_deg: [0.0; 3],
             texture: Texture::Uniform { albedo: 0.5 },
         }]);
-        let cam = PinholeCamera::new(100.0, 100.0, 40.4, 30.0, 80, 60);
+        let cam = PinholeCamera::new(100.0, 100.0, 39.9, 30.0, 80, 60);
         let frame = Renderer::new(&cam, RenderOptions::default()).render(&world, &Isometry3::identity());
-        // The front face at z = 4.5 spans u in 40.4 ± 100·0.5/4.5 = [29.29, 51.51].
+        // The front face at z = 4.5 spans u in 39.9 ± 100·0.5/4.5 = [28.79, 51.01]; pixel 29 is
+        // centred on u = 29.
         assert_eq!(frame.depth[30 * 80 + 40], 4.5);
         assert!(frame.depth[30 * 80 + 5].is_infinite());
         assert_eq!(frame.depth[30 * 80 + 29], 4.5);
         assert!(frame.depth[30 * 80 + 28].is_infinite());
-        // The edge pixel 29 is supersampled 3×3: one column of sub-rays (u = 29.17) misses, so
-        // it is 1/3 background 0.7 and 2/3 albedo 0.5.
+        // The edge pixel 29 is supersampled 3×3 over [28.5, 29.5): one column of sub-rays
+        // (u = 28.67) misses, so it is 1/3 background 0.7 and 2/3 albedo 0.5.
         let edge = frame.intensity[30 * 80 + 29];
         assert!((edge - (0.7 / 3.0 + 0.5 * 2.0 / 3.0)).abs() < 1e-6, "{edge}");
     }
