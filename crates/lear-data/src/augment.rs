@@ -139,13 +139,17 @@ mod tests {
         }
     }
 
+    /// The continuous column u of the frame's first point.
+    fn first_point_u(fr: &Frame) -> f64 {
+        fr.camera.project_unchecked(&fr.points[0].cast::<f64>()).u
+    }
+
     /// A mirrored point still projects onto the mirrored pixel of its image column.
     #[test]
     fn mirror_keeps_points_on_their_pixels() {
         let f = frame();
         let m = augment(&f, &Augmentation { mirror: true, roll_deg: 0.0 }, MirrorCx::WidthMinusOne);
-        let col = |fr: &Frame| fr.camera.fx * fr.points[0].x as f64 / fr.points[0].z as f64 + fr.camera.cx;
-        assert!((col(&m) - (f.camera.width as f64 - 1.0 - col(&f))).abs() < 1e-9);
+        assert!((first_point_u(&m) - (f.camera.width as f64 - 1.0 - first_point_u(&f))).abs() < 1e-9);
         assert_eq!(m.event_frame.at(0, 0, 4), 1.0);
         assert_eq!(m.event_frame.at(0, 0, 3), 0.0);
         let o = augment(&f, &Augmentation { mirror: true, roll_deg: 0.0 }, MirrorCx::Official);
@@ -161,7 +165,7 @@ mod tests {
             let mut f = base.clone();
             let u = 0.6 + 0.17 * k as f64;
             f.points[0] = Point3::new(((u - f.camera.cx) * 4.0 / f.camera.fx) as f32, 0.5, 4.0);
-            let seen = |fr: &Frame| (fr.camera.fx * fr.points[0].x as f64 / fr.points[0].z as f64 + fr.camera.cx).round();
+            let seen = |fr: &Frame| first_point_u(fr).round();
             let flipped = f.camera.width as f64 - 1.0 - seen(&f);
             let exact = augment(&f, &Augmentation { mirror: true, roll_deg: 0.0 }, MirrorCx::WidthMinusOne);
             assert_eq!(seen(&exact), flipped, "u = {u}");
