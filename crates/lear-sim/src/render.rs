@@ -5,10 +5,11 @@
 //! that a simulated sequence's intrinsics mean what a recorded one's do. A point the official
 //! code projects is then stored at ⌊u⌋ (lear-reference.md §0) while the camera sees it at
 //! round(u), as on M3ED; and the official mirror's exact principal point is W − 1 − cx
-//! (lear-reference §11.2 item 6), as the augmentation's default assumes. Textures are box-filtered over the
-//! pixel's footprint, and pixels whose neighbourhood contains another face (silhouettes, box
-//! edges) are re-rendered with N×N rays, so moving edges change intensity smoothly and the event
-//! simulator sees no aliasing. Work is split into rows with rayon; each 16×16 tile casts only
+//! (lear-reference §11.2 item 6), as the augmentation's default assumes.
+//!
+//! Textures are box-filtered over the pixel's footprint, and pixels whose neighbourhood contains
+//! another face (silhouettes, box edges) are re-rendered with N×N rays, so moving edges change
+//! intensity smoothly and the event simulator sees no aliasing. Work is split into rows with rayon; each 16×16 tile casts only
 //! against the bodies whose hull projects onto it.
 
 use lear_geom::PinholeCamera;
