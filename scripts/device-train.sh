@@ -87,7 +87,7 @@ if [ -d "$runs/lear/best" ]; then
     [ -f "$runs/lear/eval-test/table.md" ] && cp "$runs/lear/eval-test/table.md" "$out/eval-table.md"
     [ -f "$runs/lear/eval-test/summary.json" ] && cp "$runs/lear/eval-test/summary.json" "$out/eval-summary.json"
     "$lear" export --checkpoint "$runs/lear" --out "$runs/model" \
-        --trained-on "scripts/device-train.sh ($backend): configs/default-model/lear-warmup.toml, then lear.toml from its best weights, on configs/default-model/dataset.toml (simulated, 640x360)" >> "$log" 2>&1
+        --trained-on "scripts/device-train.sh ($backend): configs/default-model/lear-warmup.toml, then lear.toml from its best weights, on configs/default-model/dataset.toml (simulated, 320x180)" >> "$log" 2>&1
     tar -C "$runs/model" -cf "$out/model.tar" .
     note "evaluated and exported the best checkpoint"
 else

@@ -62,18 +62,32 @@ for name in $runs_trained; do
 done
 
 # Training seeds (< 900) and held-out seeds (901+; forest is never trained on). Each 8 s at
-# 640×360: about 80 GT poses.
+# the event sensor size below: about 80 GT poses. 320×180 (prepared at half resolution, 160×90)
+# since the recipe of 2026-12-21; the shipped models/default was trained at 640×360. A RUNS
+# folder simulated at another size is refused (its SENSOR file says which).
+sensor_width=320
+sensor_height=180
+sensor="${sensor_width}x${sensor_height}"
+for dir in sim sim-rgb sim-night; do
+    [ -d "$runs/$dir" ] || continue
+    made="$(cat "$runs/$dir/SENSOR" 2>/dev/null || echo "640x360 (no $runs/$dir/SENSOR: an earlier recipe)")"
+    if [ "$made" != "$sensor" ]; then
+        echo "$runs/$dir was simulated at $made, this recipe simulates at $sensor: use another RUNS" >&2
+        exit 1
+    fi
+done
 train_sequences="indoor:1 indoor:2 indoor:3 indoor:4 indoor:5 indoor:6 indoor:7 indoor:8 indoor:9 indoor:10 indoor:11 indoor:12 corridor:1 corridor:2 corridor:3 corridor:4 corridor:5 corridor:6 corridor:7 corridor:8"
 test_sequences="indoor:901 indoor:902 corridor:901 forest:901"
 
 if has data; then
+    mkdir -p "$runs/sim" && echo "$sensor" > "$runs/sim/SENSOR"
     # SIM_JOBS simulations at once (each is parallel inside too; on many cores several at once
     # keep them busy).
     for entry in $train_sequences $test_sequences; do
         preset="${entry%%:*}"; seed="${entry##*:}"; name="sim_${preset}_${seed}"
         if [ ! -f "$runs/sim/$name/${name}_pose_gt.h5" ]; then
             while [ "$(jobs -rp | wc -l)" -ge "${SIM_JOBS:-1}" ]; do wait -n; done
-            "$lear" simulate --preset "$preset" --seed "$seed" --seconds 8 --width 640 --height 360 --out "$runs/sim/$name" &
+            "$lear" simulate --preset "$preset" --seed "$seed" --seconds 8 --width "$sensor_width" --height "$sensor_height" --out "$runs/sim/$name" &
         fi
     done
     # Each simulation's exit status: a failed one stops the stage.
@@ -101,18 +115,20 @@ finished() {
     [ -d "$runs/$1/checkpoints/step-$(printf %08d "$steps")" ]
 }
 if has rgb-data; then
+    mkdir -p "$runs/sim-rgb" "$runs/sim-night"
+    echo "$sensor" > "$runs/sim-rgb/SENSOR" && echo "$sensor" > "$runs/sim-night/SENSOR"
     for entry in $train_sequences $test_sequences; do
         preset="${entry%%:*}"; seed="${entry##*:}"; name="sim_${preset}_${seed}"
         if [ ! -f "$runs/sim-rgb/$name/${name}_pose_gt.h5" ]; then
             while [ "$(jobs -rp | wc -l)" -ge "${SIM_JOBS:-1}" ]; do wait -n; done
-            "$lear" simulate --preset "$preset" --seed "$seed" --seconds 8 --width 640 --height 360 --standard-camera-hz 10 --out "$runs/sim-rgb/$name" &
+            "$lear" simulate --preset "$preset" --seed "$seed" --seconds 8 --width "$sensor_width" --height "$sensor_height" --standard-camera-hz 10 --out "$runs/sim-rgb/$name" &
         fi
     done
     for entry in $test_sequences; do
         preset="${entry%%:*}"; seed="${entry##*:}"; name="sim_${preset}_${seed}"
         if [ ! -f "$runs/sim-night/$name/${name}_pose_gt.h5" ]; then
             while [ "$(jobs -rp | wc -l)" -ge "${SIM_JOBS:-1}" ]; do wait -n; done
-            "$lear" simulate --preset "$preset" --seed "$seed" --seconds 8 --width 640 --height 360 --standard-camera-hz 10 --low-light --out "$runs/sim-night/$name" &
+            "$lear" simulate --preset "$preset" --seed "$seed" --seconds 8 --width "$sensor_width" --height "$sensor_height" --standard-camera-hz 10 --low-light --out "$runs/sim-night/$name" &
         fi
     done
     for job in $(jobs -p); do wait "$job"; done
@@ -184,5 +200,5 @@ fi
 
 if has export; then
     "$lear" export --checkpoint "$runs/lear" --out "${EXPORT:-$runs/model}" \
-        --trained-on "scripts/train-default.sh: $configs/lear-warmup.toml, then $configs/lear.toml from its best weights, on $configs/dataset.toml (simulated, 640x360)"
+        --trained-on "scripts/train-default.sh: $configs/lear-warmup.toml, then $configs/lear.toml from its best weights, on $configs/dataset.toml (simulated, $sensor)"
 fi

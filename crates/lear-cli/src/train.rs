@@ -38,7 +38,7 @@ pub struct TrainArgs {
     /// from `lear prepare m3ed --camera rgb`) [default: the arch's: rgb for i2dloc].
     #[arg(long)]
     image: Option<lear_data::ImageKind>,
-    /// The network widths: paper, small, tiny.
+    /// The network widths: paper, small, small-3-levels, tiny.
     #[arg(long, value_parser = parse_net)]
     net: Option<NetSize>,
     /// The crop, WIDTHxHEIGHT px (multiples of 8), e.g. 512x288.
@@ -73,8 +73,9 @@ fn parse_net(s: &str) -> Result<NetSize, String> {
     match s {
         "paper" => Ok(NetSize::Paper),
         "small" => Ok(NetSize::Small),
+        "small-3-levels" => Ok(NetSize::SmallThreeLevels),
         "tiny" => Ok(NetSize::Tiny),
-        other => Err(format!("net `{other}`: expected paper, small or tiny")),
+        other => Err(format!("net `{other}`: expected paper, small, small-3-levels or tiny")),
     }
 }
 
@@ -285,7 +286,7 @@ pub struct BenchTrainArgs {
     /// The network.
     #[arg(long, default_value = "evloc")]
     arch: Arch,
-    /// The network widths: paper, small, tiny.
+    /// The network widths: paper, small, small-3-levels, tiny.
     #[arg(long, value_parser = parse_net, default_value = "paper")]
     net: NetSize,
     /// Input WIDTHxHEIGHT, px (multiples of 8).

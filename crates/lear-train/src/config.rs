@@ -100,6 +100,11 @@ pub enum NetSize {
     Paper,
     /// About a tenth of the paper's multiply-adds: the CPU training configuration.
     Small,
+    /// [`NetSize::Small`]'s widths over a correlation pyramid of 3 levels instead of 4
+    /// (lear-reference.md §2.5), so that inputs down to 64 px fit
+    /// ([`NetConfig::min_input_size`]): training at a quarter of the pixels of `small`.
+    #[serde(rename = "small-3-levels")]
+    SmallThreeLevels,
     /// Test-sized ([`NetConfig::tiny`]): for unit tests and smoke runs.
     Tiny,
 }
@@ -118,6 +123,7 @@ impl NetSize {
                 .with_motion_flow_widths([64, 32])
                 .with_motion_dim(64)
                 .with_head_dim(128),
+            NetSize::SmallThreeLevels => NetSize::Small.net().with_corr_levels(3),
             NetSize::Tiny => NetConfig::tiny(),
         }
     }
@@ -126,7 +132,7 @@ impl NetSize {
     pub fn lear(self) -> LearConfig {
         match self {
             NetSize::Paper => LearConfig::new(),
-            NetSize::Small => LearConfig::new().with_net(self.net()).with_edge_widths([16, 32, 64, 128, 128]),
+            NetSize::Small | NetSize::SmallThreeLevels => LearConfig::new().with_net(self.net()).with_edge_widths([16, 32, 64, 128, 128]),
             NetSize::Tiny => LearConfig::tiny(),
         }
     }
@@ -499,6 +505,21 @@ mod tests {
         assert_eq!("direct-mask".parse::<Arch>().unwrap(), Arch::DirectMask);
         assert_eq!("i2dloc".parse::<Arch>().unwrap(), Arch::I2dloc);
         assert!("raft".parse::<Arch>().unwrap_err().contains("expected"));
+    }
+
+    #[test]
+    fn three_correlation_levels_take_quarter_resolution_crops_that_four_refuse() {
+        let p = Path::new("run.toml");
+        let c: TrainConfig = toml::from_str("net = \"small-3-levels\"\ncrop_width = 128\ncrop_height = 80\n").unwrap();
+        assert_eq!(c.net, NetSize::SmallThreeLevels);
+        assert_eq!((c.net.net().corr_levels, NetSize::Small.net().corr_levels), (3, 4));
+        assert_eq!(c.net.net().min_input_size(), 64);
+        c.validate(p).unwrap();
+        assert_eq!(c.net.lear().net, c.net.net(), "LEAR's flow network is the same");
+        let small = TrainConfig { net: NetSize::Small, ..c.clone() };
+        let err = small.validate(p).unwrap_err().to_string();
+        assert!(err.contains("crop_width/crop_height") && err.contains("at least 128"), "{err}");
+        assert_eq!(toml::from_str::<TrainConfig>(&c.to_toml()).unwrap(), c);
     }
 
     #[test]
