@@ -9,8 +9,8 @@
 //!
 //! Textures are box-filtered over the pixel's footprint, and pixels whose neighbourhood contains
 //! another face (silhouettes, box edges) are re-rendered with N×N rays, so moving edges change
-//! intensity smoothly and the event simulator sees no aliasing. Work is split into rows with rayon; each 16×16 tile casts only
-//! against the bodies whose hull projects onto it.
+//! intensity smoothly and the event simulator sees no aliasing. Work is split into rows with
+//! rayon; each 16×16 tile casts only against the bodies whose hull projects onto it.
 
 use lear_geom::PinholeCamera;
 use nalgebra::{Isometry3, Point3, Vector3};
